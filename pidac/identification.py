@@ -1,0 +1,210 @@
+"""Online identification of J1..J9: recursive least squares (paper Eq. 10-11) and its batch twin.
+
+RLS with forgetting factor λ (λ = 1 is the paper), for a regressor Λ (m × n), output τ (m):
+
+    S   = λ·I + Λ P Λᵀ
+    K   = P Λᵀ S⁻¹                        (= P_N Λᵀ, so Eq. 10 is σ_N = σ_{N-1} - K (Λ σ_{N-1} - τ))
+    P_N = (P - K Λ P) / λ                  (Eq. 11 for λ = 1)
+    σ_N = σ_{N-1} - K (Λ σ_{N-1} - τ)      (Eq. 10)
+
+P is symmetrized after every update (½(P + Pᵀ)) so rounding cannot make it indefinite; an
+optional bound on trace(P) rescales P when forgetting with poor excitation would blow it up.
+After N updates σ_N is exactly the minimizer of
+
+    Σ_i λ^{N-i} ‖Λ_i σ - τ_i‖² + λ^N (σ - σ0)ᵀ P0⁻¹ (σ - σ0)
+
+(:func:`batch_least_squares`), which the tests check.
+
+:func:`project_inertia` keeps M̂(θ) positive definite for every θ2: with c = cos θ2,
+det M = J1·J2 - J3²c²/4, so M ≻ 0 ∀θ2 ⇔ J1 > 0, J2 > 0, J3² < 4·J1·J2.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._jit import njit
+
+__all__ = ["RLS", "RLSParams", "rls_update", "batch_least_squares", "offline_least_squares",
+           "project_inertia", "inertia_is_pd"]
+
+
+@njit
+def rls_update(lam, trace_max, sigma, P, Lam, tau, W):
+    """One RLS update (Eq. 10-11) in place on sigma (n,), P (n, n).
+
+    W is the (2n + m + 1, m) workspace: rows [0, n) PΛᵀ, [n, 2n) K, [2n, 2n+m) chol(S),
+    row 2n+m the a-priori error Λσ - τ. Returns ‖Λσ_{N-1} - τ‖².
+    """
+    m, n = Lam.shape
+    PL = W[0:n]
+    K = W[n:2 * n]
+    L = W[2 * n:2 * n + m]
+    err = W[2 * n + m]
+    # PΛᵀ
+    for i in range(n):
+        for a in range(m):
+            acc = 0.0
+            for k in range(n):
+                acc += P[i, k] * Lam[a, k]
+            PL[i, a] = acc
+    # S = λI + Λ P Λᵀ, Cholesky factor in place (lower)
+    for a in range(m):
+        for b in range(a + 1):
+            acc = lam if a == b else 0.0
+            for k in range(n):
+                acc += Lam[a, k] * PL[k, b]
+            L[a, b] = acc
+    for a in range(m):
+        for b in range(a + 1):
+            acc = L[a, b]
+            for k in range(b):
+                acc -= L[a, k] * L[b, k]
+            if a == b:
+                L[a, a] = math.sqrt(acc)
+            else:
+                L[a, b] = acc / L[b, b]
+    # K = PΛᵀ S⁻¹: solve S Kᵢᵀ = (PΛᵀ)ᵢᵀ row by row
+    for i in range(n):
+        for a in range(m):
+            acc = PL[i, a]
+            for k in range(a):
+                acc -= L[a, k] * K[i, k]
+            K[i, a] = acc / L[a, a]
+        for a in range(m - 1, -1, -1):
+            acc = K[i, a]
+            for k in range(a + 1, m):
+                acc -= L[k, a] * K[i, k]
+            K[i, a] = acc / L[a, a]
+    # a-priori error and σ update (Eq. 10)
+    e2 = 0.0
+    for a in range(m):
+        acc = -tau[a]
+        for k in range(n):
+            acc += Lam[a, k] * sigma[k]
+        err[a] = acc
+        e2 += acc * acc
+    for i in range(n):
+        acc = 0.0
+        for a in range(m):
+            acc += K[i, a] * err[a]
+        sigma[i] -= acc
+    # P ← (P - K (PΛᵀ)ᵀ)/λ, symmetrized (Eq. 11)
+    inv = 1.0 / lam
+    tr = 0.0
+    for i in range(n):
+        for j in range(i + 1):
+            acc = 0.0
+            for a in range(m):
+                acc += 0.5 * (K[i, a] * PL[j, a] + K[j, a] * PL[i, a])
+            v = 0.5 * (P[i, j] + P[j, i]) - acc
+            v *= inv
+            P[i, j] = v
+            P[j, i] = v
+        tr += P[i, i]
+    if tr > trace_max:
+        s = trace_max / tr
+        for i in range(n):
+            for j in range(n):
+                P[i, j] *= s
+    return e2
+
+
+@njit
+def project_inertia(sigma, jmin, margin):
+    """Project J1, J2, J3 (σ[0:3]) so M̂ ≻ 0 for all θ2; friction and gravity terms untouched.
+
+    J1, J2 ← max(J, jmin);  |J3| ← min(|J3|, 2·sqrt((1 - margin)·J1·J2)). Returns True if changed.
+    """
+    changed = False
+    if sigma[0] < jmin:
+        sigma[0] = jmin
+        changed = True
+    if sigma[1] < jmin:
+        sigma[1] = jmin
+        changed = True
+    b = 2.0 * math.sqrt((1.0 - margin) * sigma[0] * sigma[1])
+    if sigma[2] > b:
+        sigma[2] = b
+        changed = True
+    elif sigma[2] < -b:
+        sigma[2] = -b
+        changed = True
+    return changed
+
+
+@njit
+def inertia_is_pd(sigma):
+    """True if M̂(θ) built from σ is positive definite for every θ2."""
+    return sigma[0] > 0.0 and sigma[1] > 0.0 and sigma[2] * sigma[2] < 4.0 * sigma[0] * sigma[1]
+
+
+@dataclass(frozen=True)
+class RLSParams:
+    """RLS settings: forgetting λ ∈ (0, 1] (paper: 1) and an upper bound on trace(P) (paper: none)."""
+    forgetting: float = 1.0
+    trace_max: float = math.inf
+
+    def __post_init__(self):
+        if not (0.0 < self.forgetting <= 1.0):
+            raise ValueError(f"RLS forgetting must be in (0, 1], got {self.forgetting}")
+        if not self.trace_max > 0:
+            raise ValueError(f"RLS trace_max must be > 0, got {self.trace_max}")
+
+
+class RLS:
+    """Recursive least squares over an (m, n) regressor (Eq. 10-11); thin class over :func:`rls_update`.
+
+    ``RLS(sigma0, P0, forgetting=1.0)``; Table 2: σ0 = 0, P0 = 100·I.
+    """
+
+    def __init__(self, sigma0, P0, forgetting: float = 1.0, *, trace_max: float = math.inf):
+        self.params = RLSParams(float(forgetting), float(trace_max))
+        self.sigma = np.array(sigma0, dtype=float)
+        n = self.sigma.shape[0]
+        P0 = np.asarray(P0, dtype=float)
+        self.P = P0 * np.eye(n) if P0.ndim == 0 else P0.copy()
+        if self.P.shape != (n, n) or not np.all(np.isfinite(self.P)) or not np.all(np.isfinite(self.sigma)):
+            raise ValueError("RLS: P0 must be finite (n, n) or scalar and sigma0 finite (n,)")
+        if not np.allclose(self.P, self.P.T) or np.linalg.eigvalsh(self.P).min() <= 0:
+            raise ValueError("RLS: P0 must be symmetric positive definite")
+        self._W = {}
+
+    def update(self, Lambda, tau) -> np.ndarray:
+        """One update with regressor Λ (m, n) and output τ (m,); returns σ (a view, updated in place)."""
+        Lam = np.ascontiguousarray(Lambda, dtype=float)
+        tau = np.ascontiguousarray(tau, dtype=float)
+        m = Lam.shape[0]
+        W = self._W.get(m)
+        if W is None:
+            W = self._W[m] = np.zeros((2 * self.sigma.shape[0] + m + 1, m))
+        rls_update(self.params.forgetting, self.params.trace_max, self.sigma, self.P, Lam, tau, W)
+        return self.sigma
+
+
+def batch_least_squares(Lambdas, taus, sigma0=None, P0=None, forgetting: float = 1.0) -> np.ndarray:
+    """argmin Σ λ^{N-i}‖Λ_i σ - τ_i‖² + λ^N (σ-σ0)ᵀ P0⁻¹ (σ-σ0), by one stacked lstsq.
+
+    With ``P0=None`` there is no prior term (plain offline least squares).
+    """
+    Lams = np.asarray(Lambdas, dtype=float)
+    taus = np.asarray(taus, dtype=float)
+    N, m, n = Lams.shape
+    w = np.sqrt(forgetting ** (N - 1 - np.arange(N)))
+    A = (Lams * w[:, None, None]).reshape(N * m, n)
+    b = (taus * w[:, None]).reshape(N * m)
+    if P0 is not None:
+        P0 = np.asarray(P0, dtype=float)
+        P0 = P0 * np.eye(n) if P0.ndim == 0 else P0
+        s0 = np.zeros(n) if sigma0 is None else np.asarray(sigma0, float)
+        R = np.linalg.cholesky(np.linalg.inv(P0)).T * math.sqrt(forgetting ** N)  # RᵀR = λ^N P0⁻¹
+        A = np.vstack([A, R])
+        b = np.concatenate([b, R @ s0])
+    return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
+def offline_least_squares(Lambdas, taus) -> np.ndarray:
+    """The paper's offline comparison: ordinary least squares over a window of samples."""
+    return batch_least_squares(Lambdas, taus)
