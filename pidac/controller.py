@@ -1,0 +1,421 @@
+"""Controllers composed of the blocks: PID, PID-DAC (Eq. 1), PID-DAC with online identification.
+
+One sample of :func:`controller_step` (Fig. 2 and Fig. 4 of the paper):
+
+1. encoder: θ_m = quantize(θ_sensor)                               (Table 1 resolution)
+2. input check: a non-finite θ_m, or a jump larger than ``glitch_threshold`` in one sample,
+   holds the previous torque and raises a fault flag (blocks are not fed the bad value; after
+   ``glitch_resync`` consecutive jumps the new level is accepted and the ESDS re-started there)
+3. ESDS twice: θ̇_e = x2 of stage 1 fed θ_m; θ̈_e = x2 of stage 2 fed θ̇_e   (Eq. 2-3)
+4. e = θ_d - θ_m, ė = θ̇_d - θ̇_e
+5. identification (optional): Λ(θ_m, θ̇_e, θ̈_e) and τ(k-1) feed the RLS (Eq. 9-11), or, with
+   ``signals="svf"``, the same 4th-order state-variable filter on θ_m and τ(k-1)
+6. M for the DAC term: nominal model, the current estimate M̂(σ̂), the true M (oracle),
+   s·M_true, or 0 (``mass_matrix``); a non-positive-definite M̂ is flagged and replaced
+7. PID (with ESDS ė), plus optional identified gravity (and friction) feedforward
+8. Eq. 1 under the chosen reading (:mod:`pidac.dac`)
+9. non-finite torque → hold the previous one (flagged); saturation to ``torque_limit`` with
+   conditional-integration anti-windup (flagged)
+
+Parameters are packed once into a tuple of float arrays, the state into another, so the
+compiled step does no allocation and no Python object is touched inside it.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ._jit import njit
+from .arm import ArmParams, inertia_into, regressor_into
+from .dac import LPF_POSITION_CODES, MEMORY_CODES, dac_compose
+from .differentiator import PAPER_STAGE1, PAPER_STAGE2, ESDSParams, esds_reset, esds_step
+from .encoder import EncoderParams, quantize_into
+from .filters import LowPassParams, SVFParams, lpf_step, svf_reset, svf_step
+from .identification import inertia_is_pd, project_inertia, rls_update
+from .pid import PAPER_PID, PIDParams, pid_step
+
+__all__ = ["IdentParams", "ControllerParams", "Controller", "controller_step", "FAULT_BITS",
+           "describe_flags", "KINDS", "MASS_SOURCES"]
+
+KINDS = {"pid": 0, "pidac": 1}
+MASS_SOURCES = {"nominal": 0, "estimate": 1, "oracle": 2, "zero": 3, "scaled-true": 4}
+SIGNALS = {"esds": 0, "svf": 1}
+FALLBACKS = {"none": 0, "projection": 1, "nominal": 2}
+FEEDFORWARD = {"none": 0, "gravity": 1, "gravity+friction": 2}
+
+FAULT_BITS = {
+    "nonfinite_input": 1, "glitch": 2, "mhat_not_pd": 4, "saturated": 8,
+    "nonfinite_output": 16, "covariance_reset": 32, "dropped_sample": 64,
+}
+
+
+def describe_flags(flags: int) -> list[str]:
+    return [k for k, b in FAULT_BITS.items() if int(flags) & b]
+
+
+# cfg indices (floats; codes are small integers)
+(C_KIND, C_MSRC, C_MSCALE, C_MEM, C_LPFPOS, C_ID, C_SIG, C_WARM, C_DET, C_DETTHR, C_DETN,
+ C_BLANK, C_PRESET, C_PROJ, C_JMIN, C_MARGIN, C_EXC, C_FF, C_GLITCH, C_RESYNC, C_FALLBACK,
+ C_LAM, C_TRMAX, C_RES, C_FLOOR, C_NCFG) = range(26)
+
+# misc state indices
+(S_TAU, S_V, S_D) = (0, 2, 4)          # mem block [0:6] for dac_compose
+S_QPREV, S_INIT, S_TRESET, S_DETCNT, S_NGLITCH, S_NUPD, S_NRESET, S_FLAGS, S_NMS = (
+    6, 8, 9, 10, 11, 12, 13, 14, 15)
+
+# workspace rows (each of length 2)
+W_QM, W_VEL, W_ACC, W_E, W_DE, W_U, W_TAU, W_IOLD, W_TAUID, W_SVFU0, W_SVFU1, W_NW = range(12)
+
+
+@dataclass(frozen=True)
+class IdentParams:
+    """Online identification (paper Eq. 7-11) and the improvements of issue 7, each a named option.
+
+    Paper (defaults): signals="esds" (Λ from θ_m and the ESDS estimates, τ = previous torque),
+    σ0 = 0 ("zero"), P0 = 100·I, no forgetting, no detection, no projection, no gating.
+    """
+    enabled: bool = False
+    signals: str = "esds"             # "esds" (paper) | "svf": consistent 4th-order filtering
+    svf_cutoff_hz: float = 8.0
+    warmup: float = 0.0               # s without updates at the start (filter start-up)
+    sigma0: str = "zero"              # "zero" (Table 2) | "nominal": J of the controller's model
+    p0: float = 100.0                 # Table 2
+    forgetting: float = 1.0           # paper: 1 (none)
+    trace_max: float = math.inf       # bound on trace(P) (paper: none)
+    detect: bool = False              # change detection → covariance reset
+    detect_threshold: float = 0.05    # N·m, a-priori error norm that counts as a jump
+    detect_count: int = 10            # consecutive samples above it
+    blanking: float = 0.2             # s after a reset during which no new reset is made
+    p_reset: float = 1.0              # P ← p_reset·I on a detected change
+    projection: bool = False          # keep M̂ ≻ 0 by projection after each update
+    jmin: float = 1e-5                # kg m², floor on Ĵ1, Ĵ2 in the projection
+    margin: float = 0.05              # J3² ≤ 4(1 - margin) J1 J2
+    excitation: float = 0.0           # rad/s²: update only if max|θ̈_e| exceeds it (0 = always)
+
+    def __post_init__(self):
+        if self.signals not in SIGNALS:
+            raise ValueError(f"identification signals must be one of {sorted(SIGNALS)}, got {self.signals!r}")
+        if self.sigma0 not in ("zero", "nominal"):
+            raise ValueError(f"identification sigma0 must be 'zero' or 'nominal', got {self.sigma0!r}")
+        for name in ("p0", "p_reset", "svf_cutoff_hz", "trace_max", "jmin"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"identification {name} must be > 0, got {getattr(self, name)}")
+        if not (0 < self.forgetting <= 1):
+            raise ValueError(f"identification forgetting must be in (0, 1], got {self.forgetting}")
+        for name in ("warmup", "detect_threshold", "blanking", "excitation"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"identification {name} must be finite and >= 0, got {v}")
+        if not (0 <= self.margin < 1):
+            raise ValueError(f"identification margin must be in [0, 1), got {self.margin}")
+        if self.detect_count < 1:
+            raise ValueError(f"identification detect_count must be >= 1, got {self.detect_count}")
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Everything a controller needs, frozen. ``model`` is the controller's model of the arm."""
+    kind: str = "pidac"                          # "pid" | "pidac"
+    dt: float = 2e-3
+    model: ArmParams = field(default_factory=ArmParams.paper)
+    model_rotor_inertia: tuple = (0.0, 0.0)      # armature the controller knows [kg m²]
+    pid: PIDParams = PAPER_PID
+    esds_velocity: ESDSParams = PAPER_STAGE1
+    esds_acceleration: ESDSParams = PAPER_STAGE2
+    lpf: LowPassParams = LowPassParams()
+    memory: str = "applied"
+    lpf_position: str = "dac-path"
+    mass_matrix: str = "nominal"                 # nominal | estimate | oracle | zero | scaled-true
+    mass_scale: float = 1.0                      # s in s·M_true for "scaled-true"
+    mhat_fallback: str = "projection"            # when M̂ is not ≻ 0: none | projection | nominal
+    ident: IdentParams = IdentParams()
+    feedforward: str = "none"                    # none | gravity | gravity+friction (from σ̂)
+    torque_limit: tuple | None = None            # controller-side saturation [N m]
+    glitch_threshold: float = 0.2                # rad per sample
+    glitch_resync: int = 5
+    encoder: EncoderParams = EncoderParams()
+
+    def __post_init__(self):
+        checks = [("kind", KINDS), ("memory", MEMORY_CODES), ("lpf_position", LPF_POSITION_CODES),
+                  ("mass_matrix", MASS_SOURCES), ("mhat_fallback", FALLBACKS), ("feedforward", FEEDFORWARD)]
+        for name, codes in checks:
+            if getattr(self, name) not in codes:
+                raise ValueError(f"controller {name} must be one of {sorted(codes)}, got {getattr(self, name)!r}")
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"controller dt must be finite and > 0, got {self.dt}")
+        if not (math.isfinite(self.mass_scale) and self.mass_scale >= 0):
+            raise ValueError(f"mass_scale must be finite and >= 0, got {self.mass_scale}")
+        if not self.glitch_threshold > 0:
+            raise ValueError(f"glitch_threshold must be > 0, got {self.glitch_threshold}")
+        if (self.mass_matrix == "estimate" or self.feedforward != "none") and not self.ident.enabled:
+            raise ValueError(f"mass_matrix={self.mass_matrix!r} / feedforward={self.feedforward!r} "
+                             "need identification enabled")
+
+    def with_(self, **changes) -> "ControllerParams":
+        return replace(self, **changes)
+
+    def pack(self):
+        """(params tuple, fresh state tuple) for :func:`controller_step`."""
+        idp = self.ident
+        cfg = np.zeros(C_NCFG)
+        cfg[C_KIND] = KINDS[self.kind]
+        cfg[C_MSRC] = MASS_SOURCES[self.mass_matrix]
+        cfg[C_MSCALE] = self.mass_scale
+        cfg[C_MEM] = MEMORY_CODES[self.memory]
+        cfg[C_LPFPOS] = LPF_POSITION_CODES[self.lpf_position]
+        cfg[C_ID] = float(idp.enabled)
+        cfg[C_SIG] = SIGNALS[idp.signals]
+        cfg[C_WARM] = idp.warmup
+        cfg[C_DET] = float(idp.detect)
+        cfg[C_DETTHR] = idp.detect_threshold
+        cfg[C_DETN] = idp.detect_count
+        cfg[C_BLANK] = idp.blanking
+        cfg[C_PRESET] = idp.p_reset
+        cfg[C_PROJ] = float(idp.projection)
+        cfg[C_JMIN] = idp.jmin
+        cfg[C_MARGIN] = idp.margin
+        cfg[C_EXC] = idp.excitation
+        cfg[C_FF] = FEEDFORWARD[self.feedforward]
+        cfg[C_GLITCH] = self.glitch_threshold
+        cfg[C_RESYNC] = self.glitch_resync
+        cfg[C_FALLBACK] = FALLBACKS[self.mhat_fallback]
+        cfg[C_LAM] = idp.forgetting
+        cfg[C_TRMAX] = idp.trace_max
+        cfg[C_RES] = self.encoder.resolution
+        cfg[C_FLOOR] = float(self.encoder.mode == "floor")
+        tlim = np.full(2, np.inf) if self.torque_limit is None else np.asarray(self.torque_limit, float)
+        Ad, Bd = SVFParams(idp.svf_cutoff_hz, self.dt).matrices()
+        J_nom = self.model.base_params()
+        params = (cfg, self.esds_velocity.pack(2), self.esds_acceleration.pack(2),
+                  self.pid.pack(2), self.lpf.pack(), Ad, Bd, J_nom,
+                  np.asarray(self.model_rotor_inertia, float), tlim)
+        return params, self.fresh_state()
+
+    def fresh_state(self):
+        sigma0 = self.model.base_params() if self.ident.sigma0 == "nominal" else np.zeros(9)
+        return (np.zeros(4), np.zeros(4), np.zeros(2), np.zeros(2),       # esds v, esds a, I, lpf z
+                sigma0.copy(), self.ident.p0 * np.eye(9), np.zeros((2 * 9 + 2 + 1, 2)),
+                np.zeros((4, 4)), np.zeros(S_NMS), np.zeros((2, 9)),    # svf z, misc, Λ
+                np.zeros((2, 2)), np.zeros((W_NW, 2)), np.zeros(9))      # M, workspace, σ scratch
+
+
+@njit
+def _mass(cfg, J_nom, arm_model, J_true, arm_true, sigma, sig_tmp, M):
+    """M for the DAC term (step 6); returns fault bits."""
+    src = int(cfg[C_MSRC])
+    flags = 0
+    q2 = M[0, 0]   # caller stores θ2 in M[0, 0] before the call
+    if src == 0:
+        inertia_into(J_nom, q2, M)
+        M[0, 0] += arm_model[0]
+        M[1, 1] += arm_model[1]
+    elif src == 1:
+        for i in range(9):
+            sig_tmp[i] = sigma[i]
+        if not inertia_is_pd(sig_tmp):
+            flags |= 4
+            fb = int(cfg[C_FALLBACK])
+            if fb == 1:
+                project_inertia(sig_tmp, cfg[C_JMIN], cfg[C_MARGIN])
+            elif fb == 2:
+                for i in range(9):
+                    sig_tmp[i] = J_nom[i]
+        inertia_into(sig_tmp, q2, M)
+        M[0, 0] += arm_model[0]
+        M[1, 1] += arm_model[1]
+    elif src == 3:
+        M[0, 0] = 0.0
+        M[0, 1] = 0.0
+        M[1, 0] = 0.0
+        M[1, 1] = 0.0
+    else:
+        inertia_into(J_true, q2, M)
+        M[0, 0] += arm_true[0]
+        M[1, 1] += arm_true[1]
+        if src == 4:
+            s = cfg[C_MSCALE]
+            for a in range(2):
+                for b in range(2):
+                    M[a, b] *= s
+    return flags
+
+
+@njit
+def _identify(cfg, Ad, Bd, arm_model, sigma, P, W, svf_z, ms, Lam, wk, t):
+    """Step 5: build Λ and the identified torque, update the RLS; returns fault bits."""
+    flags = 0
+    qm, vel, acc = wk[W_QM], wk[W_VEL], wk[W_ACC]
+    tau_id = wk[W_TAUID]
+    if cfg[C_SIG] == 0.0:
+        regressor_into(qm[0], qm[1], vel[0], vel[1], acc[0], acc[1], Lam)
+        amax = max(abs(acc[0]), abs(acc[1]))
+        for j in range(2):
+            tau_id[j] = ms[S_TAU + j] - arm_model[j] * acc[j]
+    else:
+        u0 = wk[W_SVFU0]
+        u1 = wk[W_SVFU1]
+        u0[0], u0[1] = qm[0], qm[1]
+        u1[0], u1[1] = ms[S_TAU], ms[S_TAU + 1]
+        # one filter, four channels: θ1, θ2, τ1, τ2 (svf_z rows)
+        svf_step(Ad, Bd, svf_z[0:2], u0)
+        svf_step(Ad, Bd, svf_z[2:4], u1)
+        regressor_into(svf_z[0, 0], svf_z[1, 0], svf_z[0, 1], svf_z[1, 1], svf_z[0, 2], svf_z[1, 2], Lam)
+        amax = max(abs(svf_z[0, 2]), abs(svf_z[1, 2]))
+        for j in range(2):
+            tau_id[j] = svf_z[2 + j, 0] - arm_model[j] * svf_z[j, 2]
+    if t < cfg[C_WARM] or (cfg[C_EXC] > 0.0 and amax < cfg[C_EXC]):
+        return flags
+    e2 = rls_update(cfg[C_LAM], cfg[C_TRMAX], sigma, P, Lam, tau_id, W)
+    ms[S_NUPD] += 1.0
+    if cfg[C_DET] != 0.0:
+        if math.sqrt(e2) > cfg[C_DETTHR]:
+            ms[S_DETCNT] += 1.0
+        else:
+            ms[S_DETCNT] = 0.0
+        if ms[S_DETCNT] >= cfg[C_DETN] and t - ms[S_TRESET] >= cfg[C_BLANK]:
+            for i in range(9):
+                for k in range(9):
+                    P[i, k] = cfg[C_PRESET] if i == k else 0.0
+            ms[S_TRESET] = t
+            ms[S_DETCNT] = 0.0
+            ms[S_NRESET] += 1.0
+            flags |= 32
+    if cfg[C_PROJ] != 0.0:
+        project_inertia(sigma, cfg[C_JMIN], cfg[C_MARGIN])
+    return flags
+
+
+@njit
+def controller_step(cp, cs, q_sensor, t, ref, J_true, arm_true, tau_out):
+    """One controller sample (see the module docstring). ref (3, 2) = [θ_d, θ̇_d, θ̈_d].
+
+    Writes the torque command into tau_out (2,) and returns the fault bits of this sample.
+    """
+    cfg, esv_p, esa_p, pid_p, lpf_p, Ad, Bd, J_nom, arm_model, tlim = cp
+    esv_x, esa_x, I, lpf_z, sigma, P, W, svf_z, ms, Lam, M, wk, sig_tmp = cs
+    flags = 0
+    qm = wk[W_QM]
+    quantize_into(q_sensor, cfg[C_RES], cfg[C_FLOOR] != 0.0, qm)
+    # 2. input check
+    bad = 0
+    if not (math.isfinite(qm[0]) and math.isfinite(qm[1])):
+        bad = 1
+    elif ms[S_INIT] != 0.0 and (abs(qm[0] - ms[S_QPREV]) > cfg[C_GLITCH]
+                                or abs(qm[1] - ms[S_QPREV + 1]) > cfg[C_GLITCH]):
+        ms[S_NGLITCH] += 1.0
+        if ms[S_NGLITCH] >= cfg[C_RESYNC]:
+            ms[S_INIT] = 0.0      # persistent jump: accept the new level, restart the ESDS there
+        else:
+            bad = 2
+    if bad != 0:
+        tau_out[0] = ms[S_TAU]
+        tau_out[1] = ms[S_TAU + 1]
+        ms[S_FLAGS] = float(int(ms[S_FLAGS]) | bad)
+        return bad
+    ms[S_NGLITCH] = 0.0
+    if ms[S_INIT] == 0.0:
+        wk[W_E, 0] = 0.0
+        wk[W_E, 1] = 0.0
+        esds_reset(esv_x, qm, wk[W_E])
+        esds_reset(esa_x, wk[W_E], wk[W_E])
+        ms[S_INIT] = 1.0
+        if cfg[C_SIG] != 0.0:
+            svf_reset(svf_z[0:2], qm)
+    ms[S_QPREV] = qm[0]
+    ms[S_QPREV + 1] = qm[1]
+    # 3. ESDS twice
+    vel, acc = wk[W_VEL], wk[W_ACC]
+    esds_step(esv_p, esv_x, qm, vel)
+    esds_step(esa_p, esa_x, vel, acc)
+    # 4. errors
+    e, de = wk[W_E], wk[W_DE]
+    for j in range(2):
+        e[j] = ref[0, j] - qm[j]
+        de[j] = ref[1, j] - vel[j]
+    # 5. identification
+    if cfg[C_ID] != 0.0:
+        flags |= _identify(cfg, Ad, Bd, arm_model, sigma, P, W, svf_z, ms, Lam, wk, t)
+    # 7. PID (+ feedforward from σ̂)
+    u = wk[W_U]
+    iold = wk[W_IOLD]
+    iold[0], iold[1] = I[0], I[1]
+    pid_step(pid_p, I, e, de, u)
+    ff = int(cfg[C_FF])
+    if ff > 0:
+        c12 = math.cos(ref[0, 0] + ref[0, 1])
+        u[0] += sigma[7] * math.cos(ref[0, 0]) + sigma[8] * c12
+        u[1] += sigma[8] * c12
+        if ff == 2:
+            for j in range(2):
+                v = ref[1, j]
+                u[j] += sigma[3 + 2 * j] * v + sigma[4 + 2 * j] * ((v > 0.0) - (v < 0.0))
+    tau = wk[W_TAU]
+    if cfg[C_KIND] == 0.0:
+        for j in range(2):
+            ms[S_V + j] = u[j]
+        if cfg[C_LPFPOS] == 1.0:
+            lpf_step(lpf_p, lpf_z, u, tau)
+        else:
+            tau[0], tau[1] = u[0], u[1]
+    else:
+        # 6. M for the DAC term, 8. Eq. 1
+        M[0, 0] = qm[1]
+        flags |= _mass(cfg, J_nom, arm_model, J_true, arm_true, sigma, sig_tmp, M)
+        dac_compose(int(cfg[C_MEM]), int(cfg[C_LPFPOS]), M, ref[2], acc, u, lpf_p, lpf_z,
+                    ms, wk[W_SVFU0:W_SVFU1 + 1], tau)
+    # 9. safety
+    if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
+        tau[0] = ms[S_TAU]
+        tau[1] = ms[S_TAU + 1]
+        I[0], I[1] = iold[0], iold[1]
+        flags |= 16
+    for j in range(2):
+        if tau[j] > tlim[j] or tau[j] < -tlim[j]:
+            tau[j] = tlim[j] if tau[j] > 0.0 else -tlim[j]
+            flags |= 8
+            if e[j] * tau[j] > 0.0:
+                I[j] = iold[j]       # conditional integration: do not wind up into the limit
+    for j in range(2):
+        ms[S_TAU + j] = tau[j]
+        tau_out[j] = tau[j]
+    ms[S_FLAGS] = float(int(ms[S_FLAGS]) | flags)
+    return flags
+
+
+class Controller:
+    """Thin class over :func:`controller_step`: ``reset()``, ``step(q_sensor, t, ref) -> τ``."""
+
+    def __init__(self, params: ControllerParams = ControllerParams()):
+        self.params = params
+        self.cp, self.cs = params.pack()
+        self._q = np.zeros(2)
+        self._ref = np.zeros((3, 2))
+        self._tau = np.zeros(2)
+        self._Jt = params.model.base_params()
+        self._at = np.asarray(params.model_rotor_inertia, float)
+        self.flags = 0
+
+    def reset(self) -> None:
+        self.cs = self.params.fresh_state()
+
+    def set_truth(self, J_true, armature_true) -> None:
+        """What the oracle mass-matrix options see (the plant's true J and armature)."""
+        self._Jt = np.asarray(J_true, float)
+        self._at = np.asarray(armature_true, float)
+
+    @property
+    def sigma(self) -> np.ndarray:
+        return self.cs[4].copy()
+
+    @property
+    def P(self) -> np.ndarray:
+        return self.cs[5].copy()
+
+    def step(self, q_sensor, t: float, ref) -> np.ndarray:
+        self._q[:] = q_sensor
+        self._ref[:] = ref
+        self.flags = int(controller_step(self.cp, self.cs, self._q, float(t), self._ref,
+                                         self._Jt, self._at, self._tau))
+        return self._tau.copy()

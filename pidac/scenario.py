@@ -1,0 +1,261 @@
+"""Scenarios: validated configuration of one closed-loop run, read from TOML files.
+
+Every table and key is checked by pydantic: unknown keys, wrong types, non-finite numbers and
+non-physical values are rejected with a one-line message naming the key
+(:class:`ScenarioError`). Built-in scenarios live in ``pidac/scenarios/*.toml``; ``pidac
+scenarios --show NAME`` prints one to copy and edit.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .arm import ArmParams
+
+__all__ = ["Scenario", "ScenarioError", "load_scenario", "builtin_names", "builtin_text",
+           "parse_scenario"]
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be run; the message is one line and names the problem."""
+
+
+class _M(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=False)
+
+
+Pair = tuple[float, float]
+
+
+class Simulation(_M):
+    t_end: float = Field(15.0, gt=0, le=1e6, description="duration [s] (paper: 15)")
+    dt: float = Field(2e-3, gt=0, le=0.1, description="sample period T [s] (paper: 2 ms)")
+    substeps: int = Field(20, ge=1, le=10000, description="RK4 sub-steps per sample (20: 0.1 ms)")
+    plant: Literal["native", "mujoco"] = "native"
+    friction: Literal["tanh", "sign", "none", "frictionloss"] = Field(
+        "tanh", description="Coulomb friction treatment in the plant ('frictionloss': MuJoCo only)")
+    friction_eps: float = Field(1e-3, gt=0, le=1.0, description="ε of tanh(θ̇/ε) [rad/s]")
+    mujoco_integrator: Literal["RK4", "Euler", "implicitfast"] = "RK4"
+    bound: float = Field(2 * math.pi, gt=0, description="|θ| past this [rad] counts as divergence")
+    initial_angle: Pair = (0.0, 0.0)
+    initial_perturbation: float = Field(0.0, ge=0, le=0.1, description="seeded uniform start offset [rad]")
+    seed: int = Field(0, ge=0)
+    log_stride: int = Field(1, ge=1)
+
+
+class Payload(_M):
+    t: float = Field(ge=0, description="time of the change [s]")
+    mp: float = Field(ge=0, le=100, description="new payload mass [kg]")
+
+
+class Reference(_M):
+    amplitude: float = Field(0.7, ge=0, le=3.0, description="A in θ_d = A sin(2πt/P) [rad]")
+    period: float = Field(5.0, gt=0, description="P [s]")
+    identification_phase: float = Field(0.0, ge=0, description="s of multi-sine before the task")
+    multisine_amplitude: float = Field(0.5, ge=0, le=1.5, description="peak of the multi-sine [rad]")
+
+    @model_validator(mode="after")
+    def _phase(self):
+        if 0 < self.identification_phase < 1.0:
+            raise ValueError("identification_phase must be 0 or at least 1 s (fade in and out)")
+        return self
+
+
+class Identification(_M):
+    enabled: bool = False
+    signals: Literal["esds", "svf"] = "esds"
+    svf_cutoff_hz: float = Field(8.0, gt=0, le=100)
+    warmup: float = Field(0.0, ge=0)
+    sigma0: Literal["zero", "nominal"] = "zero"
+    p0: float = Field(100.0, gt=0)
+    forgetting: float = Field(1.0, gt=0, le=1)
+    trace_max: float | None = Field(None, gt=0)
+    detect: bool = False
+    detect_threshold: float = Field(0.05, ge=0)
+    detect_count: int = Field(10, ge=1)
+    blanking: float = Field(0.2, ge=0)
+    p_reset: float = Field(1.0, gt=0)
+    projection: bool = False
+    jmin: float = Field(1e-5, gt=0)
+    margin: float = Field(0.05, ge=0, lt=1)
+    excitation: float = Field(0.0, ge=0)
+
+
+class Controller(_M):
+    kind: Literal["pid", "pidac"] = "pidac"
+    mass_matrix: Literal["nominal", "estimate", "oracle", "zero", "scaled-true"] = "nominal"
+    mass_scale: float = Field(1.0, ge=0, le=10)
+    mhat_fallback: Literal["none", "projection", "nominal"] = "projection"
+    memory: Literal["applied", "prefilter", "dac"] = "applied"
+    lpf_position: Literal["dac-path", "whole", "none"] = "dac-path"
+    lpf_cutoff_hz: float = Field(4.0, gt=0, le=249)
+    kp: Pair = (1.5, 1.5)
+    ki: Pair = (0.05, 0.05)
+    kd: Pair = (1.5, 1.5)
+    integral: Literal["time", "sum"] = "time"
+    integral_limit: float | None = Field(None, gt=0)
+    esds: Literal["stage", "joint"] = Field(
+        "stage", description="Table 2 subscripts: 1/2 = ESDS stage (default) or joint")
+    esds_method: Literal["euler", "semi-implicit"] = "euler"
+    esds_substeps: int = Field(1, ge=1, le=1000)
+    model_payload: float | None = Field(None, ge=0, description="payload the model assumes [kg]; None: the initial one")
+    model_rotor_inertia: Literal["plant", "none"] | Pair = Field(
+        "plant", description="rotor inertia the controller knows: the plant's, none, or values")
+    feedforward: Literal["none", "gravity", "gravity+friction"] = "none"
+    torque_limit: Pair | None = None
+    glitch_threshold: float = Field(0.2, gt=0)
+    identification: Identification = Identification()
+
+    @field_validator("kp", "ki", "kd")
+    @classmethod
+    def _gain(cls, v):
+        if any(g < 0 or g > 1e4 for g in v):
+            raise ValueError(f"gains must be in [0, 1e4], got {list(v)}")
+        return v
+
+    @field_validator("torque_limit")
+    @classmethod
+    def _tl(cls, v):
+        if v is not None and any(x <= 0 for x in v):
+            raise ValueError(f"torque_limit must be > 0, got {list(v)}")
+        return v
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if (self.mass_matrix == "estimate" or self.feedforward != "none") and not self.identification.enabled:
+            raise ValueError(f"mass_matrix = '{self.mass_matrix}' / feedforward = '{self.feedforward}' "
+                             "need [controller.identification] enabled = true")
+        return self
+
+
+class Faults(_M):
+    noise_std: float = Field(0.0, ge=0, le=1, description="sensor noise before the encoder [rad]")
+    spike_prob: float = Field(0.0, ge=0, le=1, description="probability of an encoder spike per sample")
+    spike_mag: float = Field(0.0, ge=0, le=100, description="spike height [rad]")
+    freeze_start: float = Field(0.0, ge=0, description="frozen encoder from [s]")
+    freeze_end: float = Field(0.0, ge=0, description="frozen encoder until [s]")
+    drop_prob: float = Field(0.0, ge=0, le=1, description="probability of a dropped controller sample")
+    jitter: float = Field(0.0, ge=0, lt=0.5, description="sample-time jitter, fraction of T (uniform ±)")
+    delay: int = Field(0, ge=0, le=1, description="actuator delay [samples]")
+
+    @model_validator(mode="after")
+    def _freeze(self):
+        if self.freeze_end < self.freeze_start:
+            raise ValueError("freeze_end must not be before freeze_start")
+        return self
+
+    def any_random(self) -> bool:
+        return any(v > 0 for v in (self.noise_std, self.spike_prob, self.drop_prob, self.jitter))
+
+
+class Scenario(_M):
+    name: str = Field("custom", min_length=1, max_length=100)
+    description: str = ""
+    figure: str = Field("", description="paper figure this reproduces, if any")
+    variant: Literal["working", "printed", "study", "custom"] = "custom"
+    simulation: Simulation = Simulation()
+    arm: ArmParams = ArmParams.paper()
+    payload: list[Payload] = []
+    reference: Reference = Reference()
+    controller: Controller = Controller()
+    faults: Faults = Faults()
+
+    @model_validator(mode="after")
+    def _checks(self):
+        if self.simulation.friction == "frictionloss" and self.simulation.plant != "mujoco":
+            raise ValueError("simulation.friction = 'frictionloss' needs simulation.plant = 'mujoco'")
+        times = [p.t for p in self.payload]
+        if times != sorted(times):
+            raise ValueError("payload changes must be in time order")
+        return self
+
+    @property
+    def t_change(self) -> float | None:
+        """Time of the first payload change, if any."""
+        return self.payload[0].t if self.payload else None
+
+    def with_(self, **sections) -> "Scenario":
+        """A validated copy with top-level sections or their keys replaced (dicts merge)."""
+        data = self.model_dump()
+        for k, v in sections.items():
+            if isinstance(v, dict) and isinstance(data.get(k), dict):
+                data[k] = _merge(data[k], v)
+            else:
+                data[k] = v
+        return parse_scenario(data, source=self.name)
+
+
+def _merge(a: dict, b: dict) -> dict:
+    out = dict(a)
+    for k, v in b.items():
+        out[k] = _merge(a[k], v) if isinstance(v, dict) and isinstance(a.get(k), dict) else v
+    return out
+
+
+def _one_line(err: ValidationError, source: str) -> str:
+    e = err.errors()[0]
+    loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
+    msg = e["msg"].replace("\n", " ")
+    if e["type"] == "extra_forbidden":
+        msg = "unknown key"
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+    more = len(err.errors()) - 1
+    tail = f" (and {more} more problem{'s' if more > 1 else ''})" if more else ""
+    return f"{source}: {loc}: {msg}{tail}"
+
+
+def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as err:
+        raise ScenarioError(_one_line(err, source)) from None
+
+
+def _builtin_dir():
+    return resources.files("pidac") / "scenarios"
+
+
+def builtin_names() -> list[str]:
+    return sorted(p.name[:-5] for p in _builtin_dir().iterdir() if p.name.endswith(".toml"))
+
+
+def builtin_text(name: str) -> str:
+    f = _builtin_dir() / f"{name}.toml"
+    if not f.is_file():
+        close = [n for n in builtin_names() if name.split("-")[0] in n][:3]
+        hint = f"; did you mean {', '.join(close)}?" if close else "; see `pidac scenarios`"
+        raise ScenarioError(f"unknown scenario {name!r}{hint}")
+    return f.read_text()
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A built-in scenario by name, or a TOML file by path."""
+    s = str(name_or_path)
+    if s.endswith(".toml") or "/" in s or Path(s).exists():
+        p = Path(s)
+        if not p.is_file():
+            raise ScenarioError(f"scenario file not found: {s}")
+        try:
+            raw = p.read_bytes()
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            raise ScenarioError(f"{s}: not a text file (invalid UTF-8)") from None
+        except OSError as e:
+            raise ScenarioError(f"{s}: cannot read: {e.strerror}") from None
+        source = s
+    else:
+        text = builtin_text(s)
+        source = s
+    if not text.strip():
+        raise ScenarioError(f"{source}: empty scenario file")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{source}: invalid TOML: {str(e).splitlines()[0]}") from None
+    return parse_scenario(data, source=source)
