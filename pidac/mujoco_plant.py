@@ -21,11 +21,12 @@ used (else 0). Two ``motor`` actuators (gear 1), ``ctrlrange`` = ±torque_limit 
 Contacts are disabled and there are no geoms. Numbers are written with ``repr`` so MuJoCo
 parses exactly the same doubles.
 
-Zero masses. MuJoCo rejects a *moving* body (one with a joint) lighter than mjMINVAL, but
-accepts a massless body welded to a moving one. So m_j2 = 0 and m_p = 0 (the payload body is
-always present, so :meth:`MujocoPlant.set_arm` can change m_p without recompiling) are exact,
-while a massless link (m1 = 0 or m2 = 0) gets ``MASS_FLOOR`` = 1e-12 kg at its centre of mass
-(J changes by < 1e-13 relative).
+Zero masses. MuJoCo rejects a *moving* body (one with a joint) whose mass or inertia is below
+mjMINVAL = 1e-15, but accepts a massless, inertia-free body welded to a moving one. So
+m_j2 = 0 and m_p = 0 are exact (the payload body is always present, so
+:meth:`MujocoPlant.set_arm` can change m_p from 0 without recompiling), while a massless link
+(m1 = 0 or m2 = 0) gets ``MASS_FLOOR`` = 1e-14 kg at its centre of mass, and an I_G below
+2e-14 kg m² is raised to it: for the Table 1 geometry that changes M by ~1e-14 relative.
 
 Friction (``MujocoPlant(friction=...)``)
 ----------------------------------------
@@ -71,7 +72,8 @@ from .arm import ArmParams
 
 __all__ = ["arm_mjcf", "MujocoPlant", "mujoco_step_time", "open_loop_torque", "MASS_FLOOR"]
 
-MASS_FLOOR = 1e-12  # kg, mass given to a massless link (MuJoCo rejects massless moving bodies)
+MASS_FLOOR = 1e-14  # kg (and kg m² for I_G): floor for the links, MuJoCo rejects moving bodies
+#                    whose mass or inertia is below mjMINVAL = 1e-15
 FRICTIONS = ("tanh", "sign", "none", "frictionloss")
 INTEGRATORS = ("RK4", "Euler", "implicitfast", "implicit")
 _BODIES = ("link1", "joint2", "link2", "payload")
@@ -95,10 +97,14 @@ def _v(*xs) -> str:
 
 def _body_values(arm: ArmParams) -> dict:
     """pos, ipos, mass, diaginertia of every body, as written to the MJCF and by set_arm."""
+    def lamina(ig):
+        ig = max(ig, 2 * MASS_FLOOR)
+        return (ig / 2, ig / 2, ig)
+
     return {
-        "link1": ((0, 0, 0), (arm.lg1, 0, 0), max(arm.m1, MASS_FLOOR), (arm.ig1 / 2, arm.ig1 / 2, arm.ig1)),
+        "link1": ((0, 0, 0), (arm.lg1, 0, 0), max(arm.m1, MASS_FLOOR), lamina(arm.ig1)),
         "joint2": ((arm.l1, 0, 0), (0, 0, 0), arm.mj2, (0, 0, 0)),
-        "link2": ((arm.l1, 0, 0), (arm.lg2, 0, 0), max(arm.m2, MASS_FLOOR), (arm.ig2 / 2, arm.ig2 / 2, arm.ig2)),
+        "link2": ((arm.l1, 0, 0), (arm.lg2, 0, 0), max(arm.m2, MASS_FLOOR), lamina(arm.ig2)),
         "payload": ((arm.l2, 0, 0), (0, 0, 0), arm.mp, (0, 0, 0)),
     }
 

@@ -1,0 +1,163 @@
+"""The ``pidac`` command line: a thin layer over the Python API.
+
+Every user error (bad scenario, bad option, missing file, unwritable folder) prints one line
+``pidac: error: ...`` on stderr and exits with status 2; nothing is half written.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+__all__ = ["main"]
+
+
+class UserError(Exception):
+    """A problem with the user's input, reported in one line."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, no usage dump
+        raise UserError(f"{message} (see `{self.prog} --help`)")
+
+
+def _t_end(s: str) -> float:
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--t-end must be a number of seconds, got {s!r}") from None
+    if not (math.isfinite(v) and 0 < v <= 1e6):
+        raise argparse.ArgumentTypeError(f"--t-end must be finite and in (0, 1e6] s, got {s!r}")
+    return v
+
+
+def _positive_int(s: str) -> int:
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {s!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {s!r}")
+    return v
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="pidac", description="PID-DAC with ESDS and online identification for a 2-link arm: "
+                "simulate, reproduce the paper, benchmark.")
+    from . import __version__
+    p.add_argument("--version", action="version", version=f"pidac {__version__}")
+    sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
+
+    s = sub.add_parser("scenarios", help="list the built-in scenarios, or print one as TOML")
+    s.add_argument("--show", metavar="NAME", help="print the TOML of a built-in scenario")
+
+    r = sub.add_parser("run", help="run one scenario and write summary.json, log.csv and figures")
+    r.add_argument("scenario", help="built-in scenario name or path to a TOML file")
+    r.add_argument("--out", required=True, help="output folder")
+    r.add_argument("--t-end", type=_t_end, help="override the duration [s]")
+    r.add_argument("--plant", choices=["native", "mujoco"], help="override the plant")
+    r.add_argument("--seed", type=int, help="override the seed (faults, start perturbation)")
+    r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+
+    rp = sub.add_parser("reproduce", help="run every paper scenario and write DIR/report.md")
+    rp.add_argument("--out", required=True, help="output folder")
+    rp.add_argument("--t-end", type=_t_end, help="override the duration of every run [s]")
+    rp.add_argument("--seeds", type=_positive_int, default=5, help="seeds for the studies (default 5)")
+    rp.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo experiment (Figs. 9-11)")
+
+    f = sub.add_parser("faults", help="run every fault under every controller; write DIR/faults.md")
+    f.add_argument("--out", required=True, help="output folder")
+    f.add_argument("--t-end", type=_t_end, default=15.0, help="duration of each run [s]")
+
+    sk = sub.add_parser("soak", help="long PID-DAC+SI run: finiteness, P ≻ 0, bounded error")
+    sk.add_argument("--hours", type=float, default=1.0, help="simulated hours (default 1)")
+    sk.add_argument("--json", metavar="FILE", help="write the result as JSON")
+
+    b = sub.add_parser("bench", help="timing of the blocks, the controller step and whole runs")
+    b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    b.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+    return p
+
+
+def _cmd_scenarios(a) -> int:
+    from .scenario import builtin_names, builtin_text, load_scenario
+    if a.show:
+        sys.stdout.write(builtin_text(a.show))
+        return 0
+    for n in builtin_names():
+        print(f"{n:32s} {load_scenario(n).description}")
+    return 0
+
+
+def _cmd_run(a) -> int:
+    from .output import check_writable, write_run
+    from .simulate import simulate
+    check_writable(a.out)
+    res = simulate(a.scenario, t_end=a.t_end, plant=a.plant, seed=a.seed)
+    write_run(res, a.out, figures=not a.no_figures)
+    s = res.summary()
+    state = f"DIVERGED at t = {s['t_diverged']:.3f} s" if s["diverged"] else (
+        "rms error " + ", ".join(f"{v * 1e3:.3f}" for v in s["rms_error"]) + " mrad")
+    print(f"{s['scenario']}: {state}; wrote {a.out}/summary.json, log.csv, figures")
+    return 0
+
+
+def _cmd_reproduce(a) -> int:
+    from .output import check_writable
+    from .report import reproduce
+    check_writable(a.out)
+    path = reproduce(out=a.out, t_end=a.t_end, seeds=a.seeds, mujoco=not a.no_mujoco)
+    print(f"report: {path}")
+    return 0
+
+
+def _cmd_faults(a) -> int:
+    from .faults import fault_table
+    from .output import check_writable
+    check_writable(a.out)
+    path = fault_table(out=a.out, t_end=a.t_end)
+    print(f"fault table: {path}")
+    return 0
+
+
+def _cmd_soak(a) -> int:
+    from .soak import soak
+    if not (math.isfinite(a.hours) and 0 < a.hours <= 24):
+        raise UserError(f"--hours must be in (0, 24], got {a.hours}")
+    r = soak(hours=a.hours, json_path=a.json)
+    print(r.text())
+    return 0 if r.ok else 1
+
+
+def _cmd_bench(a) -> int:
+    from .bench import run_bench
+    run_bench(json_path=a.json, quick=a.quick)
+    return 0
+
+
+def main(argv=None) -> int:
+    from pydantic import ValidationError
+
+    from .output import OutputError
+    from .scenario import ScenarioError
+    try:
+        a = _parser().parse_args(argv)
+        return {"scenarios": _cmd_scenarios, "run": _cmd_run, "reproduce": _cmd_reproduce,
+                "faults": _cmd_faults, "soak": _cmd_soak, "bench": _cmd_bench}[a.cmd](a)
+    except (UserError, ScenarioError, OutputError) as e:
+        msg = str(e)
+    except ValidationError as e:
+        msg = str(e).splitlines()[0]
+    except ImportError as e:
+        msg = f"{e}"
+    except (ValueError, OSError) as e:
+        msg = f"{type(e).__name__}: {e}".splitlines()[0]
+    except KeyboardInterrupt:
+        print("pidac: interrupted", file=sys.stderr)
+        return 130
+    print(f"pidac: error: {msg}", file=sys.stderr)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,101 @@
+"""Writing a run's results: summary.json, log.csv, figures; all or nothing.
+
+Files are written into a temporary folder beside the target and moved into place only when
+everything succeeded, so a failure never leaves a half-written output folder behind.
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["write_run", "atomic_dir", "OutputError", "check_writable", "to_json"]
+
+
+class OutputError(OSError):
+    """The output folder cannot be written."""
+
+
+def check_writable(out: str | Path) -> Path:
+    """Fail early, with one line, if ``out`` cannot become a writable folder."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"--out {out}: exists and is not a folder")
+    parent = out if out.exists() else out.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"--out {out}: folder {parent} is not writable")
+    return out
+
+
+@contextlib.contextmanager
+def atomic_dir(out: str | Path):
+    """Yield a temporary folder; on success its files are moved into ``out``."""
+    out = check_writable(out)
+    base = out.parent if not out.exists() else out
+    base.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".pidac-tmp-", dir=base))
+    try:
+        yield tmp
+        if out.exists():
+            for f in tmp.iterdir():
+                dest = out / f.name
+                if dest.is_dir():
+                    shutil.rmtree(dest)
+                os.replace(f, dest)
+            tmp.rmdir()
+        else:
+            os.replace(tmp, out)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def to_json(obj) -> str:
+    def clean(o):
+        if isinstance(o, float):
+            return o if math.isfinite(o) else None
+        if isinstance(o, dict):
+            return {k: clean(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [clean(v) for v in o]
+        if isinstance(o, np.generic):
+            return clean(o.item())
+        return o
+    return json.dumps(clean(obj), indent=2)
+
+
+def write_log(res, path: Path) -> None:
+    cols = [res.t, res.theta[:, 0], res.theta[:, 1], res.theta_d[:, 0], res.theta_d[:, 1],
+            res.error[:, 0], res.error[:, 1], res.tau[:, 0], res.tau[:, 1]]
+    names = ["t", "theta1", "theta2", "theta_d1", "theta_d2", "e1", "e2", "tau1", "tau2"]
+    if res.sigma_hat is not None:
+        cols += [res.sigma_hat[:, i] for i in range(9)]
+        names += [f"J{i + 1}" for i in range(9)]
+    cols.append(res.flags.astype(float))
+    names.append("fault_flags")
+    data = np.column_stack(cols)
+    fmt = ["%.6f"] + ["%.17g"] * (len(names) - 2) + ["%d"]
+    np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt=fmt)
+
+
+def write_run(res, out: str | Path, *, figures: bool = True) -> Path:
+    """summary.json, log.csv and PNG figures of one run into ``out``."""
+    from .plots import plot_error, plot_estimates, plot_torque
+    out = Path(out)
+    with atomic_dir(out) as tmp:
+        (tmp / "summary.json").write_text(to_json(res.summary()) + "\n")
+        write_log(res, tmp / "log.csv")
+        if figures and res.t.size > 1:
+            plot_error(res, tmp / "error.png")
+            plot_torque(res, tmp / "torque.png")
+            if res.sigma_hat is not None:
+                plot_estimates(res, tmp / "estimates.png")
+    return out
