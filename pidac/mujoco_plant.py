@@ -30,32 +30,39 @@ m_j2 = 0 and m_p = 0 are exact (the payload body is always present, so
 
 Friction (``MujocoPlant(friction=...)``)
 ----------------------------------------
-* ``"tanh"`` / ``"sign"``: -c_c tanh(θ̇/ε) resp. -c_c sign(θ̇), as :class:`pidac.plant.NativePlant`.
-  ``friction_eval="stage"`` (default) adds it to ``qfrc_passive`` in MuJoCo's ``mjcb_passive``
-  callback, which MuJoCo calls in every stage of its RK4, so the ODE integrated is exactly the
-  native one. The callback is process-global: it is installed only for the duration of
-  :meth:`MujocoPlant.step` (the previous one is restored, and called for other models), so do
-  not step another MuJoCo model from another thread meanwhile. ``friction_eval="step"`` writes
-  it into ``qfrc_applied`` before each MuJoCo step instead (one ``mj_step`` per call), so it
-  is held over the four RK4 stages: first order in the friction term. Measured, open-loop 2 s,
-  vertical, Table 1 arm, RK4 at 0.1 ms: "stage" agrees with NativePlant to ~1e-13 rad, "step"
-  only to ~1e-4 rad (see tests/test_mujoco_plant.py).
+* ``"tanh"`` (default) / ``"sign"``: -c_c tanh(θ̇/ε) resp. -c_c sign(θ̇), as
+  :class:`pidac.plant.NativePlant`. ``friction_eval="stage"`` (default) adds it to
+  ``qfrc_passive`` in MuJoCo's ``mjcb_passive`` callback, which MuJoCo calls in each of the
+  four RK4 stages, so MuJoCo integrates exactly the native ODE. The callback is process-global:
+  it is installed only during :meth:`MujocoPlant.step` and the previous one is restored
+  afterwards (and called for other models meanwhile), so do not step another MuJoCo model
+  from another thread at the same time. ``friction_eval="step"`` writes the friction into
+  ``qfrc_applied`` before every MuJoCo step instead (a Python loop of single mj_step calls),
+  so it is held over the four RK4 stages: first order in the friction term.
 * ``"frictionloss"``: MuJoCo's constraint-based dry friction (joint ``frictionloss`` = c_c),
-  a soft constraint solved each step, not exactly sign(); it differs from tanh by ~1e-3 rad
-  over the same 2 s run.
-* ``"none"``: viscous damping only.
+  a soft constraint solved each step, not exactly sign(); ``frictionloss_solref`` sets its
+  (time constant, damping ratio), MuJoCo's default being (0.02 s, 1).
+* ``"none"``: viscous damping only; ``step`` is then a single ``mj_step(model, data, substeps)``.
+
+Measured (tests/test_mujoco_plant.py; 2 s open loop from hanging, a few sines of about 0.1 N m,
+Table 1 arm, vertical, RK4 20 x 0.1 ms per 2 ms sample): RK4 truncation error (step halving)
+8.9e-7 rad; native vs MuJoCo: "stage" tanh 3e-16 rad, "step" tanh 8.5e-5 rad, sign 4e-16 rad;
+frictionloss vs tanh 1.3e-2 rad with the default solref, 3.4e-4 rad with (2e-4 s, 1) (tanh vs
+exact sign: 3.2e-4 rad); MuJoCo's Euler (semi-implicit, implicit damping) vs native RK4
+1.8e-4 rad.
 
 Changing parameters at run time (:meth:`MujocoPlant.set_arm`)
 -------------------------------------------------------------
 Writes body_pos, body_ipos, body_mass, body_inertia, dof_damping, dof_armature,
 dof_frictionloss, actuator_ctrllimited/ctrlrange and opt.gravity, then calls
-``mj_setConst`` on a scratch MjData (it overwrites d.qpos with qpos0). mj_setConst recomputes
-the derived constants: body_subtreemass, body_sameframe, dof_M0, body_invweight0,
-dof_invweight0, actuator_acc0, actuator_length0, dof_length and stat (meaninertia, meanmass,
-meansize, extent, center). Without it, a payload change leaves body_subtreemass, dof_M0,
-body_invweight0, dof_invweight0, actuator_acc0, stat.meaninertia and stat.meanmass stale.
-The test checks that every numeric array of the edited model equals that of a freshly
-compiled one.
+``mj_setConst`` on a scratch MjData (it overwrites d.qpos with qpos0, so the simulation's own
+MjData is left alone). For this model mj_setConst recomputes body_subtreemass, body_sameframe,
+dof_M0, body_invweight0, dof_invweight0, actuator_acc0 and dof_length (plus actuator_length0
+and the other qpos0-dependent fields). In MuJoCo 4.0.1 it leaves ``model.stat`` as compiled,
+so stat.meaninertia (which scales the constraint solver's tolerance), meanmass, meansize,
+extent and center are recomputed here the way the compiler does (:func:`_set_stat`). The
+tests check that every numeric array of the edited model, and opt and stat, equal those of a
+freshly compiled model, and that mass matrix, bias forces and trajectories then agree.
 
 MuJoCo is imported lazily: without it, :class:`MujocoPlant` raises ImportError
 "MuJoCo is not installed: pip install mujoco".

@@ -231,10 +231,12 @@ def test_open_loop_native_vs_mujoco_tanh(plane, q0, record_property):
     assert 100 * d_stage < d_step < 1e-2
 
 
-def test_open_loop_sign_friction_native_vs_mujoco(record_property):
-    arm = ArmParams.paper()
-    d = np.abs(run(MujocoPlant(arm, friction="sign")) - run(NativePlant(arm, friction="sign"))).max()
-    report(record_property, "native_vs_mujoco_sign_rad", d)
+@pytest.mark.parametrize("friction", ["sign", "none"])
+def test_open_loop_sign_and_no_friction_native_vs_mujoco(friction, record_property):
+    """'none' runs plain mj_step(model, data, substeps); 'sign' the per-stage callback."""
+    arm = ArmParams.paper(rotor_inertia=(5e-4, 2e-4))
+    d = np.abs(run(MujocoPlant(arm, friction=friction)) - run(NativePlant(arm, friction=friction))).max()
+    report(record_property, f"native_vs_mujoco_{friction}_rad", d)
     assert d < 1e-9
 
 
