@@ -5,7 +5,7 @@ by ``substeps`` classical RK4 steps of h = T / substeps (default T = 2 ms, 20 su
 0.1 ms). Torque saturation (``ArmParams.torque_limit``) acts on the held torque, as an
 actuator would.
 
-Every plant (this one, :class:`pidac.plants.mujoco.MujocoPlant`) offers the same interface:
+Every plant (this one, :class:`pidac.mujoco_plant.MujocoPlant`) offers the same interface:
 ``reset(q0, dq0)``, ``step(tau)`` (advance one sample), ``set_arm(arm)`` (payload change),
 ``q``, ``dq``, ``t``.
 """
