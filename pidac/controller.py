@@ -300,7 +300,7 @@ def controller_step(cp, cs, q_sensor, t, ref, J_true, arm_true, tau_out):
     quantize_into(q_sensor, cfg[C_RES], cfg[C_FLOOR] != 0.0, qm)
     # 2. input check
     bad = 0
-    if not (math.isfinite(qm[0]) and math.isfinite(qm[1])):
+    if not (math.isfinite(q_sensor[0]) and math.isfinite(q_sensor[1])):  # before quantizing: floor(NaN) is garbage
         bad = 1
     elif ms[S_INIT] != 0.0 and (abs(qm[0] - ms[S_QPREV]) > cfg[C_GLITCH]
                                 or abs(qm[1] - ms[S_QPREV + 1]) > cfg[C_GLITCH]):
