@@ -2,7 +2,11 @@
 
 Every table and key is checked by pydantic: unknown keys, wrong types, non-finite numbers and
 non-physical values are rejected with a one-line message naming the key
-(:class:`ScenarioError`). Built-in scenarios live in ``pidac/scenarios/*.toml``; ``pidac
+(:class:`ScenarioError`). Validation is strict: a string is not a number (``t_end = "15"`` is
+an error, not 15 s), a number is not a boolean, a boolean is not a number; an integer is
+accepted where a float is expected. Cross-field checks: cut-off frequencies below Nyquist, a
+reference period of at least two samples, a start inside the divergence bound, finite base
+parameters J1..J9, a log that fits in memory. Built-in scenarios live in ``pidac/scenarios/*.toml``; ``pidac
 scenarios --show NAME`` prints one to copy and edit.
 """
 from __future__ import annotations
@@ -13,12 +17,22 @@ from importlib import resources
 from pathlib import Path
 from typing import Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .arm import ArmParams
 
 __all__ = ["Scenario", "ScenarioError", "load_scenario", "builtin_names", "builtin_text",
            "parse_scenario"]
+
+
+MAX_LOG_ROWS = 10_000_000   # ~1.4 GB of log arrays with σ̂
+
+
+# plausibility bounds on the arm beyond ArmParams' own (>= 0, > 0, centre of mass on the link)
+_ARM_RANGES = [(("m1", "m2", "mj2", "mp"), 1e3, "kg"), (("l1", "l2"), 10.0, "m"),
+               (("ig1", "ig2"), 1e3, "kg m²"), (("cv1", "cv2"), 1e3, "N m s/rad"),
+               (("cc1", "cc2"), 1e3, "N m"), (("g",), 100.0, "m/s²")]
 
 
 class ScenarioError(ValueError):
@@ -72,14 +86,14 @@ class Identification(_M):
     svf_cutoff_hz: float = Field(8.0, gt=0, le=100)
     warmup: float = Field(0.0, ge=0)
     sigma0: Literal["zero", "nominal"] = "zero"
-    p0: float = Field(100.0, gt=0)
+    p0: float = Field(100.0, gt=0, le=1e10)
     forgetting: float = Field(1.0, gt=0, le=1)
     trace_max: float | None = Field(None, gt=0)
     detect: bool = False
     detect_threshold: float = Field(0.05, ge=0)
     detect_count: int = Field(10, ge=1)
     blanking: float = Field(0.2, ge=0)
-    p_reset: float = Field(1.0, gt=0)
+    p_reset: float = Field(1.0, gt=0, le=1e10)
     projection: bool = False
     jmin: float = Field(1e-5, gt=0)
     margin: float = Field(0.05, ge=0, lt=1)
@@ -103,7 +117,7 @@ class Controller(_M):
         "stage", description="Table 2 subscripts: 1/2 = ESDS stage (default) or joint")
     esds_method: Literal["euler", "semi-implicit"] = "euler"
     esds_substeps: int = Field(1, ge=1, le=1000)
-    model_payload: float | None = Field(None, ge=0, description="payload the model assumes [kg]; None: the initial one")
+    model_payload: float | None = Field(None, ge=0, le=100, description="payload the model assumes [kg]; None: the initial one")
     model_rotor_inertia: Literal["plant", "none"] | Pair = Field(
         "plant", description="rotor inertia the controller knows: the plant's, none, or values")
     feedforward: Literal["none", "gravity", "gravity+friction"] = "none"
@@ -123,6 +137,13 @@ class Controller(_M):
     def _tl(cls, v):
         if v is not None and any(x <= 0 for x in v):
             raise ValueError(f"torque_limit must be > 0, got {list(v)}")
+        return v
+
+    @field_validator("model_rotor_inertia")
+    @classmethod
+    def _mri(cls, v):
+        if isinstance(v, tuple) and any(x < 0 or x > 1.0 for x in v):
+            raise ValueError(f"model_rotor_inertia must be in [0, 1] kg m², got {list(v)}")
         return v
 
     @model_validator(mode="after")
@@ -171,7 +192,36 @@ class Scenario(_M):
             raise ValueError("simulation.friction = 'frictionloss' needs simulation.plant = 'mujoco'")
         times = [p.t for p in self.payload]
         if times != sorted(times):
-            raise ValueError("payload changes must be in time order")
+            raise ValueError("payload: changes must be in time order")
+        s, c = self.simulation, self.controller
+        nyq = 0.5 / s.dt
+        if not c.lpf_cutoff_hz < nyq:
+            raise ValueError(f"controller.lpf_cutoff_hz = {c.lpf_cutoff_hz:g} Hz must be below the "
+                             f"Nyquist frequency {nyq:g} Hz of simulation.dt = {s.dt:g} s")
+        if c.identification.signals == "svf" and not c.identification.svf_cutoff_hz < nyq:
+            raise ValueError(f"controller.identification.svf_cutoff_hz = {c.identification.svf_cutoff_hz:g} Hz "
+                             f"must be below the Nyquist frequency {nyq:g} Hz")
+        if self.reference.period < 2 * s.dt:
+            raise ValueError(f"reference.period = {self.reference.period:g} s must be at least two "
+                             f"samples (2 * simulation.dt = {2 * s.dt:g} s)")
+        if max(abs(a) for a in s.initial_angle) >= s.bound:
+            raise ValueError(f"simulation.initial_angle {list(s.initial_angle)} lies outside "
+                             f"simulation.bound = {s.bound:g} rad")
+        a = self.arm
+        for keys, hi, unit in _ARM_RANGES:
+            for k in keys:
+                if getattr(a, k) > hi:
+                    raise ValueError(f"arm.{k} = {getattr(a, k):g} {unit} is out of range (at most {hi:g} {unit})")
+        for label, arm in [("arm", self.arm)] + [(f"payload.{i}", self.arm.replace(mp=p.mp))
+                                                 for i, p in enumerate(self.payload)]:
+            if not all(math.isfinite(v) for v in arm.base_params()):
+                raise ValueError(f"{label}: the arm parameters give non-finite J1..J9 (values too large)")
+        rows = round(s.t_end / s.dt) / s.log_stride
+        if rows > MAX_LOG_ROWS:
+            raise ValueError(f"simulation: t_end / dt / log_stride = {rows:.3g} logged samples is more than "
+                             f"{MAX_LOG_ROWS:.0e}; raise simulation.log_stride")
+        if s.plant == "mujoco" and self.faults.jitter > 0:
+            raise ValueError("faults.jitter is only supported on simulation.plant = 'native'")
         return self
 
     @property
@@ -197,24 +247,64 @@ def _merge(a: dict, b: dict) -> dict:
     return out
 
 
-def _one_line(err: ValidationError, source: str) -> str:
-    e = err.errors()[0]
-    loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
+def _loc(e) -> str:
+    # drop pydantic's union-member tags ("literal['plant','none']", "tuple[float, float]")
+    parts = [str(p) for p in e["loc"] if not (isinstance(p, str) and ("[" in p or p.startswith("function-")))]
+    return ".".join(parts) or "(top level)"
+
+
+def _msg(e) -> str:
     msg = e["msg"].replace("\n", " ")
     if e["type"] == "extra_forbidden":
-        msg = "unknown key"
+        return "unknown key"
     if msg.startswith("Value error, "):
-        msg = msg[len("Value error, "):]
-    more = len(err.errors()) - 1
+        return msg[len("Value error, "):]
+    v = e.get("input")
+    if isinstance(v, (bool, int, float, str)) and e["type"] != "missing":
+        r = repr(v)
+        msg += f", got {r if len(r) <= 40 else r[:37] + '...'}"
+    return msg
+
+
+def one_line(err: ValidationError, source: str) -> str:
+    """A pydantic error as one line: ``source: dotted.key: what is wrong``."""
+    errs = err.errors()
+    loc = _loc(errs[0])
+    same = [e for e in errs if _loc(e) == loc]            # the alternatives of a union field
+    msg = " / ".join(dict.fromkeys(_msg(e) for e in same))
+    more = len({_loc(e) for e in errs}) - 1
     tail = f" (and {more} more problem{'s' if more > 1 else ''})" if more else ""
-    return f"{source}: {loc}: {msg}{tail}"
+    if loc == "(top level)" and errs[0]["type"] == "value_error":
+        return f"{source}: {msg}{tail}".replace("\n", " ")      # the message names the keys
+    return f"{source}: {loc}: {msg}{tail}".replace("\n", " ")
+
+
+_one_line = one_line
+
+
+def _prepare(data, top: bool = True):
+    """Plain Python values for strict validation: arrays/lists → tuples (``payload`` stays a
+    list of tables), numpy scalars → Python scalars."""
+    if isinstance(data, dict):
+        return {k: (list(_prepare(v, False)) if top and k == "payload" and isinstance(v, (list, tuple))
+                    else _prepare(v, False)) for k, v in data.items()}
+    if isinstance(data, (list, tuple)):
+        return tuple(_prepare(v, False) for v in data)
+    if isinstance(data, np.ndarray):
+        return tuple(_prepare(v, False) for v in data.tolist())
+    if isinstance(data, np.generic):
+        return data.item()
+    return data
 
 
 def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
+    """Validate a scenario given as a dict (as read from TOML); raises :class:`ScenarioError`."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source}: a scenario must be a table of sections, got {type(data).__name__}")
     try:
-        return Scenario.model_validate(data)
+        return Scenario.model_validate(_prepare(data), strict=True)
     except ValidationError as err:
-        raise ScenarioError(_one_line(err, source)) from None
+        raise ScenarioError(one_line(err, source)) from None
 
 
 def _builtin_dir():
@@ -239,6 +329,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     s = str(name_or_path)
     if s.endswith(".toml") or "/" in s or Path(s).exists():
         p = Path(s)
+        if p.is_dir():
+            raise ScenarioError(f"{s}: is a folder, not a scenario file")
         if not p.is_file():
             raise ScenarioError(f"scenario file not found: {s}")
         try:
