@@ -25,11 +25,15 @@ class OutputError(OSError):
 def check_writable(out: str | Path) -> Path:
     """Fail early, with one line, if ``out`` cannot become a writable folder."""
     out = Path(out)
+    if str(out).strip() == "":
+        raise OutputError("--out: empty path")
     if out.exists() and not out.is_dir():
         raise OutputError(f"--out {out}: exists and is not a folder")
     parent = out if out.exists() else out.parent
     while not parent.exists() and parent != parent.parent:
         parent = parent.parent
+    if not parent.is_dir():
+        raise OutputError(f"--out {out}: {parent} is not a folder")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise OutputError(f"--out {out}: folder {parent} is not writable")
     return out
@@ -40,22 +44,39 @@ def atomic_dir(out: str | Path):
     """Yield a temporary folder; on success its files are moved into ``out``."""
     out = check_writable(out)
     base = out.parent if not out.exists() else out
-    base.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".pidac-tmp-", dir=base))
+    created = []                      # parents made here, removed again if the block fails
+    p = base
+    while not p.exists():
+        created.append(p)
+        p = p.parent
+    ok = False
     try:
-        yield tmp
-        if out.exists():
-            for f in tmp.iterdir():
-                dest = out / f.name
-                if dest.is_dir():
-                    shutil.rmtree(dest)
-                os.replace(f, dest)
-            tmp.rmdir()
-        else:
-            os.replace(tmp, out)
+        base.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".pidac-tmp-", dir=base))
+        try:
+            yield tmp
+            if out.exists():
+                for f in tmp.iterdir():
+                    dest = out / f.name
+                    if dest.is_dir():
+                        shutil.rmtree(dest)
+                    os.replace(f, dest)
+                tmp.rmdir()
+            else:
+                os.replace(tmp, out)
+            ok = True
+        finally:
+            if tmp.exists():
+                shutil.rmtree(tmp, ignore_errors=True)
+    except OSError as e:
+        if isinstance(e, OutputError):
+            raise
+        raise OutputError(f"--out {out}: cannot write: {e.strerror or e}") from None
     finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+        if not ok:
+            for d in created:          # innermost first
+                with contextlib.suppress(OSError):
+                    d.rmdir()
 
 
 def to_json(obj) -> str:
