@@ -41,6 +41,26 @@ def _positive_int(s: str) -> int:
     return v
 
 
+def _seed(s: str) -> int:
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--seed must be an integer, got {s!r}") from None
+    if not 0 <= v < 2**63:
+        raise argparse.ArgumentTypeError(f"--seed must be in [0, 2**63), got {s!r}")
+    return v
+
+
+def _hours(s: str) -> float:
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--hours must be a number, got {s!r}") from None
+    if not (math.isfinite(v) and 0 < v <= 24):
+        raise argparse.ArgumentTypeError(f"--hours must be in (0, 24], got {s!r}")
+    return v
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="pidac", description="PID-DAC with ESDS and online identification for a 2-link arm: "
                 "simulate, reproduce the paper, benchmark.")
@@ -56,7 +76,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, help="output folder")
     r.add_argument("--t-end", type=_t_end, help="override the duration [s]")
     r.add_argument("--plant", choices=["native", "mujoco"], help="override the plant")
-    r.add_argument("--seed", type=int, help="override the seed (faults, start perturbation)")
+    r.add_argument("--seed", type=_seed, help="override the seed (faults, start perturbation)")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 
     rp = sub.add_parser("reproduce", help="run every paper scenario and write DIR/report.md")
@@ -70,7 +90,7 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--t-end", type=_t_end, default=15.0, help="duration of each run [s]")
 
     sk = sub.add_parser("soak", help="long PID-DAC+SI run: finiteness, P ≻ 0, bounded error")
-    sk.add_argument("--hours", type=float, default=1.0, help="simulated hours (default 1)")
+    sk.add_argument("--hours", type=_hours, default=1.0, help="simulated hours (default 1)")
     sk.add_argument("--json", metavar="FILE", help="write the result as JSON")
 
     b = sub.add_parser("bench", help="timing of the blocks, the controller step and whole runs")
@@ -122,8 +142,6 @@ def _cmd_faults(a) -> int:
 
 def _cmd_soak(a) -> int:
     from .soak import soak
-    if not (math.isfinite(a.hours) and 0 < a.hours <= 24):
-        raise UserError(f"--hours must be in (0, 24], got {a.hours}")
     r = soak(hours=a.hours, json_path=a.json)
     print(r.text())
     return 0 if r.ok else 1
@@ -139,7 +157,7 @@ def main(argv=None) -> int:
     from pydantic import ValidationError
 
     from .output import OutputError
-    from .scenario import ScenarioError
+    from .scenario import ScenarioError, one_line
     try:
         a = _parser().parse_args(argv)
         return {"scenarios": _cmd_scenarios, "run": _cmd_run, "reproduce": _cmd_reproduce,
@@ -147,7 +165,9 @@ def main(argv=None) -> int:
     except (UserError, ScenarioError, OutputError) as e:
         msg = str(e)
     except ValidationError as e:
-        msg = str(e).splitlines()[0]
+        msg = one_line(e, e.title)
+    except MemoryError:
+        msg = "out of memory (shorten the run or raise simulation.log_stride)"
     except ImportError as e:
         msg = f"{e}"
     except (ValueError, OSError) as e:
