@@ -123,14 +123,14 @@ def run_plant(plant, cp, cs, rp, fp, rnd, events, n, dt, bound, stride, logs):
     hold = np.zeros((3, 2))
     x = np.zeros(4)
     sigma = cs[4]
-    J = plant.J.copy()
-    arm = plant.armature.copy()
+    J = plant.arm.base_params()
+    arm = plant.arm.armature()
     pending = sorted(events, key=lambda e: e[0])
     for k in range(n):
         t = k * dt
         while pending and t >= pending[0][0] - 1e-12:
             plant.set_arm(pending.pop(0)[1])
-            J = plant.J.copy()
+            J = plant.arm.base_params()
         x[:2] = plant.q
         x[2:] = plant.dq
         flags = sample_io(k, t, x, cp, cs, rp, fp, rnd, J, arm, ref, qs, hold, tau)

@@ -1,0 +1,140 @@
+"""Closed-loop properties against known truth (issue 3)."""
+import math
+
+import numpy as np
+import pytest
+
+import pidac
+from pidac.arm import ArmParams, forward_dynamics, inertia, regressor
+from pidac.dac import dac_compose
+from pidac.filters import LowPassParams
+from pidac.identification import RLS
+from pidac.scenario import load_scenario
+from pidac.simulate import controller_params
+
+
+def _dac_iterate(lpf_pos, n=40, seed=0):
+    """A frozen arm state: θ̈ = M⁻¹(τ - h) with M, h fixed; exact θ̈ fed back each sample."""
+    rng = np.random.default_rng(seed)
+    J = ArmParams.paper().base_params()
+    q = rng.uniform(-1, 1, 2)
+    M = inertia(J, q)
+    h = rng.normal(size=2)
+    ddq_d = rng.normal(size=2)
+    lpf_p = LowPassParams(4.0, 2e-3).pack()
+    lpf_z = np.zeros(2)
+    mem = np.zeros(6)
+    tau = np.zeros(2)
+    tmp = np.zeros((2, 2))
+    zero = np.zeros(2)
+    accs = []
+    for _ in range(n):
+        acc = np.linalg.solve(M, mem[:2] - h)   # the arm's acceleration under the last torque
+        accs.append(acc)
+        dac_compose(0, lpf_pos, M, ddq_d, acc, zero, lpf_p, lpf_z, mem, tmp, tau)
+        mem[:2] = tau                           # τ_applied(k-1) for the next sample
+    return np.array(accs), ddq_d, lpf_p
+
+
+def test_dac_with_exact_M_and_signals_reaches_reference_acceleration_in_one_sample():
+    accs, ddq_d, _ = _dac_iterate(lpf_pos=2)   # no filter: τ(k) = τ(k-1) + M(θ̈_d - θ̈)
+    np.testing.assert_allclose(accs[1:], np.tile(ddq_d, (len(accs) - 1, 1)), rtol=1e-12, atol=1e-12)
+
+
+def test_dac_through_the_lpf_converges_at_the_filter_pole():
+    """d(k) = LPF[τ(k-1) + M(θ̈_d - θ̈)] with exact θ̈ = M⁻¹(τ(k-1) - h): the filter's input is the
+    constant M θ̈_d + h, so d follows the LPF step response and the acceleration error decays as
+    (-a1)^k, a1 the filter's denominator coefficient."""
+    accs, ddq_d, lpf_p = _dac_iterate(lpf_pos=0, n=800)
+    err = np.linalg.norm(accs - ddq_d, axis=1)
+    assert err[-1] < 1e-9 * err[0]
+    assert err[200] / err[199] == pytest.approx(-lpf_p[2], rel=1e-6)
+
+
+def _inverse_dynamics_peak(arm: ArmParams, amp=0.7, period=5.0):
+    """max_t |(M + Ia) θ̈_d + h(θ_d, θ̇_d)| along the paper's reference, per joint."""
+    J = arm.base_params()
+    w = 2 * math.pi / period
+    peak = np.zeros(2)
+    for t in np.linspace(0, period, 2001):
+        q = np.full(2, amp * math.sin(w * t))
+        dq = np.full(2, amp * w * math.cos(w * t))
+        ddq = np.full(2, -amp * w * w * math.sin(w * t))
+        tau = regressor(q, dq, ddq) @ J + arm.armature() * ddq
+        peak = np.maximum(peak, np.abs(tau))
+    return peak
+
+
+def test_pid_horizontal_tracks_within_the_derived_bound():
+    """PID as a spring Kp against the inverse-dynamics torque of the reference: |e| ≲ τ_peak / Kp.
+
+    With Kd and Ki adding phase but little static stiffness at 0.2 Hz, the error after the start
+    transient stays below 1.5 τ_peak / Kp (the 1.5 covers the ESDS/encoder effects and the
+    transient coupling). In the vertical plane the same bound holds with gravity in τ_peak.
+    """
+    sc = load_scenario("fig5-pid-horizontal")
+    res = pidac.simulate(sc, t_end=7.4)           # before the payload change
+    assert not res.diverged
+    bound = 1.5 * _inverse_dynamics_peak(sc.arm) / np.array(sc.controller.kp)
+    e = np.abs(res.error[res.t > 2.0]).max(axis=0)
+    assert np.all(e < bound), (e, bound)
+    sv = load_scenario("fig6-pid-vertical")
+    rv = pidac.simulate(sv, t_end=7.4)
+    bound_v = 1.5 * _inverse_dynamics_peak(sv.arm) / np.array(sv.controller.kp)
+    ev = np.abs(rv.error[rv.t > 2.0]).max(axis=0)
+    assert np.all(ev < bound_v), (ev, bound_v)
+    # and gravity makes the vertical error much larger than the horizontal one
+    assert ev[0] > 10 * e[0]
+
+
+def test_identification_fed_true_states_recovers_J():
+    """The paper's RLS fed exact θ, θ̇, θ̈ (not the ESDS) from a closed-loop run recovers J1..J9."""
+    sc = load_scenario("fig7-pidac-vertical").with_(simulation={"friction": "sign"}, payload=[])
+    res = pidac.simulate(sc, t_end=6.0)
+    arm = sc.arm
+    J = arm.base_params()
+    # the log holds θ at sample instants and τ held over the next sample; recompute θ̇ by the plant
+    plant = pidac.plant.NativePlant(arm, friction="sign")
+    plant.reset(res.theta[0], (0.0, 0.0))
+    rls = RLS(np.zeros(9), 1e6 * np.eye(9))   # weak prior: P0 = 100 I biases the tiny J4, J6 by ~1e-6
+    for k in range(len(res.t) - 1):
+        q, dq = plant.q, plant.dq
+        ddq = forward_dynamics(J, q, dq, res.tau[k], armature=arm.armature(), friction="sign")
+        if min(abs(dq[0]), abs(dq[1])) > 1e-6:          # sign(0) is undefined: skip exact stops
+            rls.update(regressor(q, dq, ddq), res.tau[k] - arm.armature() * ddq)
+        plant.step(res.tau[k])
+    np.testing.assert_allclose(plant.q, res.theta[-1], atol=1e-9)   # replay matches the logged run
+    rel = np.abs(rls.sigma - J) / np.abs(J)
+    assert np.all(rel < 1e-3), rel
+
+
+def test_pidac_nominal_M_uses_the_initial_payload():
+    sc = load_scenario("fig7-pidac-vertical")
+    cp = controller_params(sc)
+    assert cp.model.mp == pytest.approx(0.1)
+    assert cp.mass_matrix == "nominal"
+
+
+def test_payload_change_switches_the_true_parameters():
+    res = pidac.simulate("fig8-pidac-si-vertical", t_end=8.0)
+    assert res.t_change == pytest.approx(7.5)
+    np.testing.assert_allclose(res.sigma_true, ArmParams.paper(mp=0.25, rotor_inertia=(5e-4, 5e-4)).base_params())
+    np.testing.assert_allclose(res.sigma_true_before, ArmParams.paper().base_params())
+
+
+def test_printed_variants_diverge_and_are_reported_not_raised():
+    for name in ("fig5-pid-horizontal-printed", "fig7-pidac-vertical-printed"):
+        res = pidac.simulate(name, t_end=2.0)
+        s = res.summary()
+        assert s["diverged"] is True and 0 < s["t_diverged"] < 1.0
+        assert all(v is None or math.isnan(v) for v in s["rms_error"])
+
+
+def test_working_variants_are_stable_and_vertical_pid_is_worse():
+    r5 = pidac.simulate("fig5-pid-horizontal", t_end=5.0)
+    r6 = pidac.simulate("fig6-pid-vertical", t_end=5.0)
+    r7 = pidac.simulate("fig7-pidac-vertical", t_end=5.0)
+    assert not (r5.diverged or r6.diverged or r7.diverged)
+    rms = lambda r: np.sqrt(np.mean(r.error[r.t > 1.0] ** 2))  # noqa: E731
+    assert rms(r6) > 5 * rms(r5)
+    assert rms(r6) > 5 * rms(r7)
