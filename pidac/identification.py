@@ -126,6 +126,10 @@ def project_inertia(sigma, jmin, margin):
         sigma[1] = jmin
         changed = True
     b = 2.0 * math.sqrt((1.0 - margin) * sigma[0] * sigma[1])
+    # margin = 0 puts |J3| on the boundary J3² = 4·J1·J2 (M̂ singular at θ2 = 0) and rounding
+    # can land it outside: shrink by a few ulps until strictly inside, so M̂ ≻ 0 as promised.
+    while b > 0.0 and b * b >= 4.0 * sigma[0] * sigma[1]:
+        b *= 1.0 - 2.0 ** -52
     if sigma[2] > b:
         sigma[2] = b
         changed = True
