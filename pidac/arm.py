@@ -123,10 +123,23 @@ def inertia_into(J, q2, out):
     out[1, 1] = J[1]
 
 
-@njit
+# tanh(z) rounds to exactly ±1.0 in double for |z| > 55·ln2/2 ≈ 19.06 (1 - tanh z < 2⁻⁵⁴), and
+# glibc's tanh returns exactly ±1.0 by construction for |z| >= 22: past that bound the libm call
+# is skipped, with bit-identical results (the benchmark ``benchmarks/bench_loop.py`` re-checks it).
+# accel and _fric are inlined into their callers (rk4_advance): the call and its array
+# reference counting cost more than the arithmetic.
+_TANH_ONE = 22.0
+
+
+@njit(inline="always")
 def _fric(v, mode, eps):
     if mode == 1:
-        return math.tanh(v / eps)
+        z = v / eps
+        if z >= _TANH_ONE:
+            return 1.0
+        if z <= -_TANH_ONE:
+            return -1.0
+        return math.tanh(z)
     if mode == 2:
         return (v > 0.0) - (v < 0.0)
     return 0.0
@@ -169,7 +182,7 @@ def regressor_into(q1, q2, dq1, dq2, ddq1, ddq2, out):
     out[1, 8] = c12
 
 
-@njit
+@njit(inline="always")
 def accel(J, arm, fmode, eps, q1, q2, dq1, dq2, tau1, tau2):
     """Forward dynamics θ̈ = (M + diag(Ia))⁻¹ (τ - h): returns (θ̈1, θ̈2)."""
     c2 = math.cos(q2)
