@@ -39,6 +39,12 @@ def check_writable(out: str | Path) -> Path:
     return out
 
 
+def _umask() -> int:
+    m = os.umask(0o022)
+    os.umask(m)
+    return m
+
+
 @contextlib.contextmanager
 def atomic_dir(out: str | Path):
     """Yield a temporary folder; on success its files are moved into ``out``."""
@@ -53,6 +59,7 @@ def atomic_dir(out: str | Path):
     try:
         base.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=".pidac-tmp-", dir=base))
+        tmp.chmod(0o777 & ~_umask())          # mkdtemp makes it 0700; give it the usual mode
         try:
             yield tmp
             if out.exists():
