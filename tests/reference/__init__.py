@@ -1,0 +1,1 @@
+"""Slow, obviously-correct NumPy references, written independently of the pidac package."""
