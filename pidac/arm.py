@@ -132,6 +132,16 @@ _TANH_ONE = 22.0
 
 
 @njit(inline="always")
+def sgn(v):
+    """sign(v) as a float (0 at 0); also safe for NumPy scalars in plain Python."""
+    if v > 0.0:
+        return 1.0
+    if v < 0.0:
+        return -1.0
+    return 0.0
+
+
+@njit(inline="always")
 def _fric(v, mode, eps):
     if mode == 1:
         z = v / eps
@@ -141,7 +151,7 @@ def _fric(v, mode, eps):
             return -1.0
         return math.tanh(z)
     if mode == 2:
-        return (v > 0.0) - (v < 0.0)
+        return sgn(v)
     return 0.0
 
 
@@ -166,7 +176,7 @@ def regressor_into(q1, q2, dq1, dq2, ddq1, ddq2, out):
     out[0, 1] = ddq1 + ddq2
     out[0, 2] = c2 * ddq1 + 0.5 * c2 * ddq2 - 0.5 * dq2 * (2.0 * dq1 + dq2) * s2
     out[0, 3] = dq1
-    out[0, 4] = (dq1 > 0.0) - (dq1 < 0.0)
+    out[0, 4] = sgn(dq1)
     out[0, 5] = 0.0
     out[0, 6] = 0.0
     out[0, 7] = math.cos(q1)
@@ -177,7 +187,7 @@ def regressor_into(q1, q2, dq1, dq2, ddq1, ddq2, out):
     out[1, 3] = 0.0
     out[1, 4] = 0.0
     out[1, 5] = dq2
-    out[1, 6] = (dq2 > 0.0) - (dq2 < 0.0)
+    out[1, 6] = sgn(dq2)
     out[1, 7] = 0.0
     out[1, 8] = c12
 

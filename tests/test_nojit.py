@@ -159,13 +159,8 @@ def test_kernels_plain_python_equal_compiled(tmp_path):
     assert np.max(compiled["identity_residual"]) < 1e-12
 
 
-_SIGN_BUG = ("arm.py (_fric, regressor_into) and controller.py compute sign(v) as (v > 0.0) - (v < 0.0):"
-             " with a NumPy scalar v, plain Python (NUMBA_DISABLE_JIT=1) raises TypeError (numpy bool"
-             " subtract). Remove this xfail once fixed, e.g. float(v > 0.0) - float(v < 0.0).")
-
-
-@pytest.mark.xfail(strict=True, reason=_SIGN_BUG)
 def test_sign_friction_plant_runs_in_plain_python():
+    """sign(v) on NumPy scalars in plain Python (it once raised TypeError: numpy bool subtract)."""
     code = ("from pidac.plant import NativePlant\nfrom pidac.arm import ArmParams\n"
             "import numpy as np\nfrom pidac.arm import regressor_into\n"
             "p = NativePlant(ArmParams.paper(), friction='sign'); p.reset((0, 0), (1, -1)); p.step((0, 0))\n"
