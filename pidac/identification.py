@@ -27,8 +27,8 @@ import numpy as np
 
 from ._jit import njit
 
-__all__ = ["RLS", "RLSParams", "rls_update", "batch_least_squares", "offline_least_squares",
-           "project_inertia", "inertia_is_pd"]
+__all__ = ["RLS", "RLSParams", "rls_update", "rls_update_packed", "batch_least_squares",
+           "offline_least_squares", "project_inertia", "inertia_is_pd"]
 
 
 @njit
@@ -158,34 +158,121 @@ class RLSParams:
             raise ValueError(f"RLS trace_max must be > 0, got {self.trace_max}")
 
 
+@njit
+def rls_update_packed(state, Lam, tau):
+    """:func:`rls_update` on one packed buffer: state = [λ, trace_max, σ (n), P (n·n), W].
+
+    W is the ((2n + m + 1), m) workspace, row-major. The same arithmetic as :func:`rls_update`
+    (it is called), with three array arguments to unbox instead of five: the fast path of
+    :meth:`RLS.update`. A buffer of the wrong size raises instead of writing out of bounds.
+    """
+    m, n = Lam.shape
+    a = 2 + n
+    b = a + n * n
+    c = b + (2 * n + m + 1) * m
+    if state.shape[0] != c or tau.shape[0] != m:
+        raise ValueError("rls_update_packed: state or tau does not match the regressor's shape")
+    sigma = state[2:a]
+    P = state[a:b].reshape((n, n))
+    W = state[b:c].reshape((2 * n + m + 1, m))
+    return rls_update(state[0], state[1], sigma, P, Lam, tau, W)
+
+
+_F8 = np.dtype(np.float64)
+_ND = np.ndarray
+
+
+def _compiled_entry(kernel, args):
+    """The compiled function of ``kernel`` for these arguments' types, without the dispatcher's
+    per-call type resolution (compiled or loaded from numba's cache once); the plain function
+    when JIT is disabled."""
+    get = getattr(kernel, "get_overload", None)
+    if get is None:
+        return kernel
+    import numba
+    sig = tuple(numba.typeof(a) for a in args)
+    if sig not in kernel.overloads:
+        kernel.compile(sig)
+    return get(sig)
+
+
 class RLS:
     """Recursive least squares over an (m, n) regressor (Eq. 10-11); thin class over :func:`rls_update`.
 
     ``RLS(sigma0, P0, forgetting=1.0)``; Table 2: σ0 = 0, P0 = 100·I.
+
+    σ, P and the workspace live in one buffer (see :func:`rls_update_packed`); ``sigma`` and
+    ``P`` are views of it, updated in place (assigning to them copies into the buffer).
     """
 
     def __init__(self, sigma0, P0, forgetting: float = 1.0, *, trace_max: float = math.inf):
         self.params = RLSParams(float(forgetting), float(trace_max))
-        self.sigma = np.array(sigma0, dtype=float)
-        n = self.sigma.shape[0]
-        P0 = np.asarray(P0, dtype=float)
-        self.P = P0 * np.eye(n) if P0.ndim == 0 else P0.copy()
-        if self.P.shape != (n, n) or not np.all(np.isfinite(self.P)) or not np.all(np.isfinite(self.sigma)):
+        sigma = np.array(sigma0, dtype=float)
+        if sigma.ndim != 1:
             raise ValueError("RLS: P0 must be finite (n, n) or scalar and sigma0 finite (n,)")
-        if not np.allclose(self.P, self.P.T) or np.linalg.eigvalsh(self.P).min() <= 0:
+        n = sigma.shape[0]
+        P0 = np.asarray(P0, dtype=float)
+        P = P0 * np.eye(n) if P0.ndim == 0 else P0.copy()
+        if P.shape != (n, n) or not np.all(np.isfinite(P)) or not np.all(np.isfinite(sigma)):
+            raise ValueError("RLS: P0 must be finite (n, n) or scalar and sigma0 finite (n,)")
+        if not np.allclose(P, P.T) or np.linalg.eigvalsh(P).min() <= 0:
             raise ValueError("RLS: P0 must be symmetric positive definite")
-        self._W = {}
+        self._n = n
+        self._shape = None          # (m, n) the buffer is laid out for
+        self._fn = None
+        self._layout(0, sigma, P)
+
+    def _layout(self, m, sigma, P):
+        n = self._n
+        state = np.zeros(2 + n + n * n + (2 * n + m + 1) * m)
+        state[0] = self.params.forgetting
+        state[1] = self.params.trace_max
+        state[2:2 + n] = sigma
+        state[2 + n:2 + n + n * n] = P.ravel()
+        self._state = state
+        self._sigma = state[2:2 + n]
+        self._P = state[2 + n:2 + n + n * n].reshape(n, n)
+
+    @property
+    def sigma(self) -> np.ndarray:
+        return self._sigma
+
+    @sigma.setter
+    def sigma(self, value) -> None:
+        self._sigma[:] = value
+
+    @property
+    def P(self) -> np.ndarray:
+        return self._P
+
+    @P.setter
+    def P(self, value) -> None:
+        self._P[:] = value
+
+    def _prepare(self, Lam, tau) -> None:
+        if Lam.ndim != 2 or Lam.shape[1] != self._n or tau.shape != (Lam.shape[0],) or Lam.shape[0] < 1:
+            raise ValueError(f"RLS.update: Λ must be (m, {self._n}) and τ (m,), got {Lam.shape} and {tau.shape}")
+        m = Lam.shape[0]
+        if self._shape is None or self._shape[0] != m:
+            self._layout(m, self._sigma.copy(), self._P.copy())
+        self._shape = Lam.shape
+        self._fn = _compiled_entry(rls_update_packed, (self._state, Lam, tau))
 
     def update(self, Lambda, tau) -> np.ndarray:
         """One update with regressor Λ (m, n) and output τ (m,); returns σ (a view, updated in place)."""
-        Lam = np.ascontiguousarray(Lambda, dtype=float)
+        if (type(Lambda) is _ND and type(tau) is _ND and Lambda.dtype is _F8 and tau.dtype is _F8
+                and Lambda.flags.c_contiguous and tau.flags.c_contiguous and Lambda.shape == self._shape):
+            self._fn(self._state, Lambda, tau)     # the kernel checks τ's length
+            return self._sigma
+        return self._update_slow(Lambda, tau)
+
+    def _update_slow(self, Lambda, tau) -> np.ndarray:
+        Lambda = np.ascontiguousarray(Lambda, dtype=float)
         tau = np.ascontiguousarray(tau, dtype=float)
-        m = Lam.shape[0]
-        W = self._W.get(m)
-        if W is None:
-            W = self._W[m] = np.zeros((2 * self.sigma.shape[0] + m + 1, m))
-        rls_update(self.params.forgetting, self.params.trace_max, self.sigma, self.P, Lam, tau, W)
-        return self.sigma
+        if Lambda.shape != self._shape or tau.shape != (Lambda.shape[0],):
+            self._prepare(Lambda, tau)
+        self._fn(self._state, Lambda, tau)
+        return self._sigma
 
 
 def batch_least_squares(Lambdas, taus, sigma0=None, P0=None, forgetting: float = 1.0) -> np.ndarray:
