@@ -344,3 +344,14 @@ def test_any_reading_sequence_gives_finite_torque_and_nonfinite_is_held(readings
         if c.flags & GLITCH:
             np.testing.assert_array_equal(tau, prev)
         prev = tau
+
+
+@pytest.mark.xfail(strict=True, reason="controller bug: after glitch_resync samples any persistent level is "
+                   "accepted, even an absurd one (1e3 rad), and the torque follows it unflagged")
+def test_persistent_absurd_reading_never_reaches_the_torque():
+    c = _controller()
+    k = _warm(c)
+    for i in range(1, 20):
+        t = (k + i) * DT
+        tau = c.step([1e3, 0.0], t, _ref(t))
+        assert np.all(np.abs(tau) < 100.0) and c.flags & GLITCH, (i, tau, c.flags)
