@@ -18,6 +18,8 @@ once. For every run the table reports
 - bound kept: not diverged and max |e| ≤ ``BOUND_FACTOR`` (2) × the no-fault run's max |e| on
   both joints, for every seed
 
+Runs longer than 2000 s (10⁶ samples) log, and so measure the error on, every k-th sample only
+(k = ⌈samples / 10⁶⌉); divergence is detected at every sample regardless.
 Fault onsets scale with the run: the freeze starts at min(5 s, 0.4·t_end), the payload is
 released at the base scenario's change time if it lies inside the run, else at t_end/2.
 A NaN sensor reading is not expressible as a scenario option (scenario numbers are finite);
@@ -104,9 +106,13 @@ def fault_scenario(base: Scenario, fault: str, t_end: float) -> Scenario:
     return base.with_(simulation={"t_end": float(t_end)}, **ov[fault])
 
 
+_MAX_ROWS = 1_000_000
+
+
 def _run(sc: Scenario, seed: int) -> dict:
     from .simulate import simulate
-    r = simulate(sc, seed=seed)
+    n = int(round(sc.simulation.t_end / sc.simulation.dt))
+    r = simulate(sc, seed=seed, log_stride=max(1, -(-n // _MAX_ROWS)))   # memory bound for long runs
     s = r.summary()
     return {"diverged": s["diverged"], "t_diverged": s["t_diverged"], "flags": set(s["faults"]),
             "rms": s["rms_error"], "max": s["max_error"], "saturated": s["saturated_samples"]}
