@@ -36,7 +36,7 @@ import numpy as np
 
 from .scenario import Scenario, load_scenario
 
-__all__ = ["fault_table", "fault_rows", "markdown_table", "FAULTS", "CONTROLLERS", "BOUND_FACTOR",
+__all__ = ["fault_table", "fault_rows", "fault_report", "markdown_table", "FAULTS", "CONTROLLERS", "BOUND_FACTOR",
            "fault_scenario"]
 
 BOUND_FACTOR = 2.0
@@ -193,13 +193,8 @@ def markdown_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def fault_table(out: str | Path, t_end: float = 15.0, seeds: int = 3) -> Path:
-    """Run the table and write ``out/faults.md`` and ``out/faults.json`` (atomically)."""
-    from .output import atomic_dir, check_writable, to_json
-    out = check_writable(out)
-    rows = fault_rows(t_end=t_end, seeds=seeds)
-    lines = [
-        "# Fault table", "",
+def _intro(t_end: float, seeds: int) -> list[str]:
+    return [
         f"Every fault under every controller; runs of {t_end:g} s on the working scenarios "
         f"({', '.join(f'{c}: {s}' for c, s in CONTROLLERS.items())}). Random faults: worst of "
         f"{seeds} seed(s) (simulation.seed = 0..{seeds - 1}); deterministic faults: one run.",
@@ -207,10 +202,24 @@ def fault_table(out: str | Path, t_end: float = 15.0, seeds: int = 3) -> Path:
         f"*bound kept*: no divergence and max |e| (true angles) ≤ {BOUND_FACTOR:g} × the no-fault run's "
         "max |e| on both joints, in every seed. *flags raised (new)*: controller fault flags not "
         "already raised in the no-fault run. *diverged*: |θ| past simulation.bound (2π) or a "
-        "non-finite state. Errors of diverged runs are left out (—).", "",
-        markdown_table(rows), "",
-        "Fault definitions:", "",
-    ]
+        "non-finite state. Errors of diverged runs are left out (—).", ""]
+
+
+def fault_report(t_end: float | None = None, seeds: int = 3) -> dict:
+    """The fault table as a section of ``pidac reproduce``'s report: {"markdown", "rows", "claims"}."""
+    t_end = 15.0 if t_end is None else t_end
+    rows = fault_rows(t_end=t_end, seeds=seeds)
+    md = ["## Faults (issue 6)", ""] + _intro(t_end, seeds) + [markdown_table(rows), "",
+          "Fault definitions: " + "; ".join(f"`{f.name}`: {f.description}" for f in FAULTS) + ".", ""]
+    return {"markdown": "\n".join(md), "rows": rows, "claims": []}
+
+
+def fault_table(out: str | Path, t_end: float = 15.0, seeds: int = 3) -> Path:
+    """Run the table and write ``out/faults.md`` and ``out/faults.json`` (atomically)."""
+    from .output import atomic_dir, check_writable, to_json
+    out = check_writable(out)
+    rows = fault_rows(t_end=t_end, seeds=seeds)
+    lines = ["# Fault table", ""] + _intro(t_end, seeds) + [markdown_table(rows), "", "Fault definitions:", ""]
     lines += [f"- `{f.name}`: {f.description}" for f in FAULTS]
     with atomic_dir(out) as tmp:
         (tmp / "faults.md").write_text("\n".join(lines) + "\n")

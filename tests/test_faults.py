@@ -128,3 +128,10 @@ def test_pidac_faults_command_writes_md_and_json_atomically(tmp_path, capsys):
     for r in data["rows"]:
         assert f"| {r['controller']} | {r['fault']} |" in md
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".pidac-tmp")]
+
+
+def test_fault_report_section_for_reproduce():
+    from pidac.faults import fault_report
+    r = fault_report(t_end=0.5, seeds=1)
+    assert r["markdown"].startswith("## Faults") and len(r["rows"]) == len(CONTROLLERS) * len(FAULTS)
+    assert r["claims"] == []
