@@ -32,7 +32,6 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 
 from .scenario import Scenario, load_scenario
 

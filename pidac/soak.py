@@ -28,7 +28,6 @@ and the first quarter's end.
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import tempfile
