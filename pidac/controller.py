@@ -9,10 +9,13 @@ One sample of :func:`controller_step` (Fig. 2 and Fig. 4 of the paper):
 3. ESDS twice: θ̇_e = x2 of stage 1 fed θ_m; θ̈_e = x2 of stage 2 fed θ̇_e   (Eq. 2-3)
 4. e = θ_d - θ_m, ė = θ̇_d - θ̇_e
 5. identification (optional): Λ(θ_m, θ̇_e, θ̈_e) and τ(k-1) feed the RLS (Eq. 9-11), or, with
-   ``signals="svf"``, the same 4th-order state-variable filter on θ_m and τ(k-1)
+   ``signals="svf"``, the same 4th-order state-variable filter on θ_m and τ(k-1) (and, with
+   ``filter_columns``, on the gravity and Coulomb columns); then change detection with a
+   covariance reset and blanking, projection keeping M̂ ≻ 0 (:func:`_identify`)
 6. M for the DAC term: nominal model, the current estimate M̂(σ̂), the true M (oracle),
    s·M_true, or 0 (``mass_matrix``); a non-positive-definite M̂ is flagged and replaced
-7. PID (with ESDS ė), plus optional identified gravity (and friction) feedforward
+7. PID (with ESDS ė), plus optional identified gravity (and friction) feedforward; for PID-DAC
+   the feedforward is added outside the DAC memory (the memory holds τ(k-1) - ff(k-1))
 8. Eq. 1 under the chosen reading (:mod:`pidac.dac`)
 9. non-finite torque → hold the previous one (flagged); saturation to ``torque_limit`` with
    conditional-integration anti-windup (flagged)
@@ -28,7 +31,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ._jit import njit
-from .arm import ArmParams, inertia_into, regressor_into
+from .arm import ArmParams, inertia_into, regressor_into, sgn
 from .dac import LPF_POSITION_CODES, MEMORY_CODES, dac_compose
 from .differentiator import PAPER_STAGE1, PAPER_STAGE2, ESDSParams, esds_reset, esds_step
 from .encoder import EncoderParams, quantize_into
@@ -44,6 +47,9 @@ MASS_SOURCES = {"nominal": 0, "estimate": 1, "oracle": 2, "zero": 3, "scaled-tru
 SIGNALS = {"esds": 0, "svf": 1}
 FALLBACKS = {"none": 0, "projection": 1, "nominal": 2}
 FEEDFORWARD = {"none": 0, "gravity": 1, "gravity+friction": 2}
+FEEDFORWARD_AT = {"reference": 0, "measured": 1}
+RESET_SCOPES = {"all": 0, "payload": 1, "tip-mass": 2}
+PROJECTIONS = {"clamp": 1, "consistent": 2}
 
 FAULT_BITS = {
     "nonfinite_input": 1, "glitch": 2, "mhat_not_pd": 4, "saturated": 8,
@@ -58,15 +64,16 @@ def describe_flags(flags: int) -> list[str]:
 # cfg indices (floats; codes are small integers)
 (C_KIND, C_MSRC, C_MSCALE, C_MEM, C_LPFPOS, C_ID, C_SIG, C_WARM, C_DET, C_DETTHR, C_DETN,
  C_BLANK, C_PRESET, C_PROJ, C_JMIN, C_MARGIN, C_EXC, C_FF, C_GLITCH, C_RESYNC, C_FALLBACK,
- C_LAM, C_TRMAX, C_RES, C_FLOOR, C_NCFG) = range(26)
+ C_LAM, C_TRMAX, C_RES, C_FLOOR, C_COLS, C_REFR, C_FFAT, C_RSCOPE, C_TIPDIR) = range(30)
+C_NCFG = C_TIPDIR + 9                  # cfg[C_TIPDIR:C_TIPDIR+9]: ∂σ/∂m_p of the model
 
 # misc state indices
 (S_TAU, S_V, S_D) = (0, 2, 4)          # mem block [0:6] for dac_compose
-S_QPREV, S_INIT, S_TRESET, S_DETCNT, S_NGLITCH, S_NUPD, S_NRESET, S_FLAGS, S_NMS = (
-    6, 8, 9, 10, 11, 12, 13, 14, 15)
+S_QPREV, S_INIT, S_TRESET, S_DETCNT, S_NGLITCH, S_NUPD, S_NRESET, S_FLAGS, S_FF, S_NMS = (
+    6, 8, 9, 10, 11, 12, 13, 14, 15, 17)
 
 # workspace rows (each of length 2)
-W_QM, W_VEL, W_ACC, W_E, W_DE, W_U, W_TAU, W_IOLD, W_TAUID, W_SVFU0, W_SVFU1, W_NW = range(12)
+W_QM, W_VEL, W_ACC, W_E, W_DE, W_U, W_TAU, W_IOLD, W_TAUID, W_SVFU0, W_SVFU1, W_FF, W_NW = range(13)
 
 
 @dataclass(frozen=True)
@@ -75,10 +82,12 @@ class IdentParams:
 
     Paper (defaults): signals="esds" (Λ from θ_m and the ESDS estimates, τ = previous torque),
     σ0 = 0 ("zero"), P0 = 100·I, no forgetting, no detection, no projection, no gating.
+    The options are measured one by one in :mod:`pidac.studies` (ablation table).
     """
     enabled: bool = False
     signals: str = "esds"             # "esds" (paper) | "svf": consistent 4th-order filtering
     svf_cutoff_hz: float = 8.0
+    filter_columns: bool = False      # svf: gravity and Coulomb columns filtered as columns
     warmup: float = 0.0               # s without updates at the start (filter start-up)
     sigma0: str = "zero"              # "zero" (Table 2) | "nominal": J of the controller's model
     p0: float = 100.0                 # Table 2
@@ -87,9 +96,14 @@ class IdentParams:
     detect: bool = False              # change detection → covariance reset
     detect_threshold: float = 0.05    # N·m, a-priori error norm that counts as a jump
     detect_count: int = 10            # consecutive samples above it
-    blanking: float = 0.2             # s after a reset during which no new reset is made
+    blanking: float = 0.2             # s after a detected jump without updates (and detection)
+    refractory: float = 1.0           # s after the blanking during which no new jump is detected
     p_reset: float = 1.0              # P ← p_reset·I on a detected change
+    reset_scope: str = "all"          # "all" | "payload": reset only J1-J3, J8, J9 (friction kept)
+                                      # | "tip-mass": P += p_reset·d dᵀ, d = ∂σ/∂m_p (tip point mass)
     projection: bool = False          # keep M̂ ≻ 0 by projection after each update
+    projection_mode: str = "clamp"    # "clamp": J1-J3 only | "consistent": clamp, then shift
+                                      # the others by their regression on J1-J3 under P
     jmin: float = 1e-5                # kg m², floor on Ĵ1, Ĵ2 in the projection
     margin: float = 0.05              # J3² ≤ 4(1 - margin) J1 J2
     excitation: float = 0.0           # rad/s²: update only if max|θ̈_e| exceeds it (0 = always)
@@ -97,6 +111,11 @@ class IdentParams:
     def __post_init__(self):
         if self.signals not in SIGNALS:
             raise ValueError(f"identification signals must be one of {sorted(SIGNALS)}, got {self.signals!r}")
+        if self.projection_mode not in PROJECTIONS:
+            raise ValueError(f"identification projection_mode must be one of {sorted(PROJECTIONS)}, "
+                             f"got {self.projection_mode!r}")
+        if self.reset_scope not in RESET_SCOPES:
+            raise ValueError(f"identification reset_scope must be one of {sorted(RESET_SCOPES)}, got {self.reset_scope!r}")
         if self.sigma0 not in ("zero", "nominal"):
             raise ValueError(f"identification sigma0 must be 'zero' or 'nominal', got {self.sigma0!r}")
         for name in ("p0", "p_reset", "svf_cutoff_hz", "trace_max", "jmin"):
@@ -104,7 +123,7 @@ class IdentParams:
                 raise ValueError(f"identification {name} must be > 0, got {getattr(self, name)}")
         if not (0 < self.forgetting <= 1):
             raise ValueError(f"identification forgetting must be in (0, 1], got {self.forgetting}")
-        for name in ("warmup", "detect_threshold", "blanking", "excitation"):
+        for name in ("warmup", "detect_threshold", "blanking", "refractory", "excitation"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"identification {name} must be finite and >= 0, got {v}")
@@ -132,6 +151,7 @@ class ControllerParams:
     mhat_fallback: str = "projection"            # when M̂ is not ≻ 0: none | projection | nominal
     ident: IdentParams = IdentParams()
     feedforward: str = "none"                    # none | gravity | gravity+friction (from σ̂)
+    feedforward_at: str = "reference"            # gravity at θ_d ("reference") or θ_m ("measured")
     torque_limit: tuple | None = None            # controller-side saturation [N m]
     glitch_threshold: float = 0.2                # rad per sample
     glitch_resync: int = 5
@@ -139,7 +159,8 @@ class ControllerParams:
 
     def __post_init__(self):
         checks = [("kind", KINDS), ("memory", MEMORY_CODES), ("lpf_position", LPF_POSITION_CODES),
-                  ("mass_matrix", MASS_SOURCES), ("mhat_fallback", FALLBACKS), ("feedforward", FEEDFORWARD)]
+                  ("mass_matrix", MASS_SOURCES), ("mhat_fallback", FALLBACKS), ("feedforward", FEEDFORWARD),
+                  ("feedforward_at", FEEDFORWARD_AT)]
         for name, codes in checks:
             if getattr(self, name) not in codes:
                 raise ValueError(f"controller {name} must be one of {sorted(codes)}, got {getattr(self, name)!r}")
@@ -173,7 +194,7 @@ class ControllerParams:
         cfg[C_DETN] = idp.detect_count
         cfg[C_BLANK] = idp.blanking
         cfg[C_PRESET] = idp.p_reset
-        cfg[C_PROJ] = float(idp.projection)
+        cfg[C_PROJ] = PROJECTIONS[idp.projection_mode] if idp.projection else 0.0
         cfg[C_JMIN] = idp.jmin
         cfg[C_MARGIN] = idp.margin
         cfg[C_EXC] = idp.excitation
@@ -185,6 +206,13 @@ class ControllerParams:
         cfg[C_TRMAX] = idp.trace_max
         cfg[C_RES] = self.encoder.resolution
         cfg[C_FLOOR] = float(self.encoder.mode == "floor")
+        cfg[C_COLS] = float(idp.filter_columns)
+        cfg[C_REFR] = idp.refractory
+        cfg[C_FFAT] = FEEDFORWARD_AT[self.feedforward_at]
+        cfg[C_RSCOPE] = RESET_SCOPES[idp.reset_scope]
+        # σ is affine in m_p, so one unit step gives ∂σ/∂m_p exactly
+        cfg[C_TIPDIR:C_TIPDIR + 9] = (self.model.replace(mp=self.model.mp + 1.0).base_params()
+                                      - self.model.base_params())
         tlim = np.full(2, np.inf) if self.torque_limit is None else np.asarray(self.torque_limit, float)
         Ad, Bd = SVFParams(idp.svf_cutoff_hz, self.dt).matrices()
         J_nom = self.model.base_params()
@@ -197,7 +225,7 @@ class ControllerParams:
         sigma0 = self.model.base_params() if self.ident.sigma0 == "nominal" else np.zeros(9)
         return (np.zeros(4), np.zeros(4), np.zeros(2), np.zeros(2),       # esds v, esds a, I, lpf z
                 sigma0.copy(), self.ident.p0 * np.eye(9), np.zeros((2 * 9 + 2 + 1, 2)),
-                np.zeros((4, 4)), np.zeros(S_NMS), np.zeros((2, 9)),    # svf z, misc, Λ
+                np.zeros((8, 4)), np.zeros(S_NMS), np.zeros((2, 9)),    # svf z, misc, Λ
                 np.zeros((2, 2)), np.zeros((W_NW, 2)), np.zeros(9))      # M, workspace, σ scratch
 
 
@@ -243,8 +271,69 @@ def _mass(cfg, J_nom, arm_model, J_true, arm_true, sigma, sig_tmp, M):
 
 
 @njit
+def _reset_covariance(P, p_reset, scope, cfg):
+    """Covariance reset on a detected change, by ``reset_scope``:
+
+    0 "all":      P ← p_reset·I;
+    1 "payload":  the rows and columns of J1-J3, J8, J9 (what a payload changes) ← p_reset·I,
+                  the friction block J4-J7 keeps its covariance;
+    2 "tip-mass": P ← P + p_reset·d dᵀ with d = ∂σ/∂m_p = [l1², l2², 2 l1 l2, 0, 0, 0, 0, l1 g,
+                  l2 g] of the model: a new point mass at the tip moves σ only along d, so the
+                  well-determined gravity terms carry J1-J3 along (exact only for such a payload).
+    """
+    if scope == 2:
+        for i in range(9):
+            di = cfg[C_TIPDIR + i]
+            for k in range(9):
+                P[i, k] += p_reset * di * cfg[C_TIPDIR + k]
+        return
+    for i in range(9):
+        fi = 3 <= i <= 6
+        for k in range(9):
+            fk = 3 <= k <= 6
+            if scope == 1 and fi and fk:
+                continue
+            P[i, k] = p_reset if i == k else 0.0
+
+
+@njit
+def _project(sigma, P, cfg):
+    """Keep M̂ ≻ 0: clamp J1-J3 (:func:`project_inertia`), then move the other parameters by
+    their regression on J1-J3 under P (σ_r += P_rI P_II⁻¹ Δσ_I), so the change stays the
+    least-squares-consistent one instead of a bare clamp; P is left as it is.
+    (cfg[C_PROJ] = 1: the bare clamp; 2: with the shift of the others.)"""
+    o0, o1, o2 = sigma[0], sigma[1], sigma[2]
+    if not project_inertia(sigma, cfg[C_JMIN], cfg[C_MARGIN]) or cfg[C_PROJ] < 2.0:
+        return
+    d0, d1, d2 = sigma[0] - o0, sigma[1] - o1, sigma[2] - o2
+    # x = P_II⁻¹ d (3x3, Cramer's rule; P_II ≻ 0)
+    a, b, c = P[0, 0], P[0, 1], P[0, 2]
+    e, f, g = P[1, 1], P[1, 2], P[2, 2]
+    det = a * (e * g - f * f) - b * (b * g - f * c) + c * (b * f - e * c)
+    if not det > 0.0:
+        return
+    x0 = ((e * g - f * f) * d0 + (c * f - b * g) * d1 + (b * f - c * e) * d2) / det
+    x1 = ((c * f - b * g) * d0 + (a * g - c * c) * d1 + (b * c - a * f) * d2) / det
+    x2 = ((b * f - c * e) * d0 + (b * c - a * f) * d1 + (a * e - b * b) * d2) / det
+    for r in range(3, 9):
+        sigma[r] += P[r, 0] * x0 + P[r, 1] * x1 + P[r, 2] * x2
+
+
+@njit
 def _identify(cfg, Ad, Bd, arm_model, sigma, P, W, svf_z, ms, Lam, wk, t):
-    """Step 5: build Λ and the identified torque, update the RLS; returns fault bits."""
+    """Step 5: build Λ and the identified torque, update the RLS; returns fault bits.
+
+    ``svf_z`` rows (one filter F, eight channels): θ1, θ2, τ1, τ2, cos θ1, cos(θ1+θ2),
+    sgn θ̇_e1, sgn θ̇_e2. The last four are used with ``filter_columns``: the gravity and
+    Coulomb columns of Λ are then F[cos θ_m] and F[sgn θ̇_e] (the column filtered, as τ is)
+    instead of cos(F θ_m) and sgn(s F θ_m); their filter states start at zero like τ's, so
+    F Λ σ = F τ holds from the first sample (a past at rest with no torque).
+
+    Change detection: ``detect_count`` consecutive a-priori errors ‖Λσ - τ‖ above
+    ``detect_threshold`` → P ← p_reset·I (``reset_scope="payload"``: only the rows and
+    columns of J1-J3, J8, J9); then ``blanking`` s without updates (the filter's
+    memory straddles the jump) and ``refractory`` s more without a new detection.
+    """
     flags = 0
     qm, vel, acc = wk[W_QM], wk[W_VEL], wk[W_ACC]
     tau_id = wk[W_TAUID]
@@ -258,33 +347,64 @@ def _identify(cfg, Ad, Bd, arm_model, sigma, P, W, svf_z, ms, Lam, wk, t):
         u1 = wk[W_SVFU1]
         u0[0], u0[1] = qm[0], qm[1]
         u1[0], u1[1] = ms[S_TAU], ms[S_TAU + 1]
-        # one filter, four channels: θ1, θ2, τ1, τ2 (svf_z rows)
+        # one filter, channels θ1, θ2, τ1, τ2 (svf_z rows 0-3)
         svf_step(Ad, Bd, svf_z[0:2], u0)
         svf_step(Ad, Bd, svf_z[2:4], u1)
         regressor_into(svf_z[0, 0], svf_z[1, 0], svf_z[0, 1], svf_z[1, 1], svf_z[0, 2], svf_z[1, 2], Lam)
+        if cfg[C_COLS] != 0.0:
+            u0[0], u0[1] = math.cos(qm[0]), math.cos(qm[0] + qm[1])
+            u1[0] = sgn(vel[0])
+            u1[1] = sgn(vel[1])
+            svf_step(Ad, Bd, svf_z[4:6], u0)
+            svf_step(Ad, Bd, svf_z[6:8], u1)
+            Lam[0, 7] = svf_z[4, 0]
+            Lam[0, 8] = svf_z[5, 0]
+            Lam[1, 8] = svf_z[5, 0]
+            Lam[0, 4] = svf_z[6, 0]
+            Lam[1, 6] = svf_z[7, 0]
         amax = max(abs(svf_z[0, 2]), abs(svf_z[1, 2]))
         for j in range(2):
             tau_id[j] = svf_z[2 + j, 0] - arm_model[j] * svf_z[j, 2]
     if t < cfg[C_WARM] or (cfg[C_EXC] > 0.0 and amax < cfg[C_EXC]):
         return flags
+    det = cfg[C_DET] != 0.0
+    since = t - ms[S_TRESET]
+    if det and ms[S_NRESET] > 0.0 and since < cfg[C_BLANK]:
+        return flags                     # blanking after a detected jump: no update
     e2 = rls_update(cfg[C_LAM], cfg[C_TRMAX], sigma, P, Lam, tau_id, W)
     ms[S_NUPD] += 1.0
-    if cfg[C_DET] != 0.0:
+    if det:
         if math.sqrt(e2) > cfg[C_DETTHR]:
             ms[S_DETCNT] += 1.0
         else:
             ms[S_DETCNT] = 0.0
-        if ms[S_DETCNT] >= cfg[C_DETN] and t - ms[S_TRESET] >= cfg[C_BLANK]:
-            for i in range(9):
-                for k in range(9):
-                    P[i, k] = cfg[C_PRESET] if i == k else 0.0
+        armed = ms[S_NRESET] == 0.0 or since >= cfg[C_BLANK] + cfg[C_REFR]
+        if ms[S_DETCNT] >= cfg[C_DETN] and armed:
+            _reset_covariance(P, cfg[C_PRESET], int(cfg[C_RSCOPE]), cfg)
             ms[S_TRESET] = t
             ms[S_DETCNT] = 0.0
             ms[S_NRESET] += 1.0
             flags |= 32
     if cfg[C_PROJ] != 0.0:
-        project_inertia(sigma, cfg[C_JMIN], cfg[C_MARGIN])
+        _project(sigma, P, cfg)
     return flags
+
+
+@njit
+def _feedforward(ff, sigma, q1, q2, ref, out):
+    """Identified feedforward from σ̂ (step 7), into out (2,); θ = (q1, q2) is θ_d or θ_m.
+
+    ff = 1 ("gravity"): the gravity part of Λ(θ, θ̇_d, θ̈_d)·σ̂,
+    [Ĵ8 cos θ1 + Ĵ9 cos(θ1 + θ2), Ĵ9 cos(θ1 + θ2)];
+    ff = 2 ("gravity+friction"): plus Ĵ4 θ̇_d1 + Ĵ5 sgn θ̇_d1, Ĵ6 θ̇_d2 + Ĵ7 sgn θ̇_d2.
+    """
+    c12 = math.cos(q1 + q2)
+    out[0] = sigma[7] * math.cos(q1) + sigma[8] * c12
+    out[1] = sigma[8] * c12
+    if ff == 2:
+        for j in range(2):
+            v = ref[1, j]
+            out[j] += sigma[3 + 2 * j] * v + sigma[4 + 2 * j] * (sgn(v))
 
 
 @njit
@@ -343,16 +463,17 @@ def controller_step(cp, cs, q_sensor, t, ref, J_true, arm_true, tau_out):
     iold[0], iold[1] = I[0], I[1]
     pid_step(pid_p, I, e, de, u)
     ff = int(cfg[C_FF])
+    ffv = wk[W_FF]
     if ff > 0:
-        c12 = math.cos(ref[0, 0] + ref[0, 1])
-        u[0] += sigma[7] * math.cos(ref[0, 0]) + sigma[8] * c12
-        u[1] += sigma[8] * c12
-        if ff == 2:
-            for j in range(2):
-                v = ref[1, j]
-                u[j] += sigma[3 + 2 * j] * v + sigma[4 + 2 * j] * ((v > 0.0) - (v < 0.0))
+        if cfg[C_FFAT] != 0.0:
+            _feedforward(ff, sigma, qm[0], qm[1], ref, ffv)
+        else:
+            _feedforward(ff, sigma, ref[0, 0], ref[0, 1], ref, ffv)
     tau = wk[W_TAU]
     if cfg[C_KIND] == 0.0:
+        if ff > 0:
+            u[0] += ffv[0]
+            u[1] += ffv[1]
         for j in range(2):
             ms[S_V + j] = u[j]
         if cfg[C_LPFPOS] == 1.0:
@@ -360,11 +481,22 @@ def controller_step(cp, cs, q_sensor, t, ref, J_true, arm_true, tau_out):
         else:
             tau[0], tau[1] = u[0], u[1]
     else:
-        # 6. M for the DAC term, 8. Eq. 1
+        # 6. M for the DAC term, 8. Eq. 1 on the feedback part; the feedforward is added
+        # outside the DAC memory (τ_applied(k-1) - ff(k-1)), else the memory integrates it
         M[0, 0] = qm[1]
         flags |= _mass(cfg, J_nom, arm_model, J_true, arm_true, sigma, sig_tmp, M)
+        m0, m1 = ms[S_TAU], ms[S_TAU + 1]
+        if ff > 0:
+            ms[S_TAU] -= ms[S_FF]
+            ms[S_TAU + 1] -= ms[S_FF + 1]
         dac_compose(int(cfg[C_MEM]), int(cfg[C_LPFPOS]), M, ref[2], acc, u, lpf_p, lpf_z,
                     ms, wk[W_SVFU0:W_SVFU1 + 1], tau)
+        ms[S_TAU], ms[S_TAU + 1] = m0, m1
+        if ff > 0:
+            tau[0] += ffv[0]
+            tau[1] += ffv[1]
+    if ff > 0:
+        ms[S_FF], ms[S_FF + 1] = ffv[0], ffv[1]
     # 9. safety
     if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
         tau[0] = ms[S_TAU]

@@ -84,6 +84,7 @@ class Identification(_M):
     enabled: bool = False
     signals: Literal["esds", "svf"] = "esds"
     svf_cutoff_hz: float = Field(8.0, gt=0, le=100)
+    filter_columns: bool = Field(False, description="svf: filter the gravity and Coulomb columns of Λ as columns")
     warmup: float = Field(0.0, ge=0)
     sigma0: Literal["zero", "nominal"] = "zero"
     p0: float = Field(100.0, gt=0, le=1e10)
@@ -92,11 +93,18 @@ class Identification(_M):
     detect: bool = False
     detect_threshold: float = Field(0.05, ge=0)
     detect_count: int = Field(10, ge=1)
-    blanking: float = Field(0.2, ge=0)
+    blanking: float = Field(0.2, ge=0, le=10, description="s without updates after a detected jump")
+    refractory: float = Field(1.0, ge=0, le=100, description="s after the blanking without a new detection")
     p_reset: float = Field(1.0, gt=0, le=1e10)
+    reset_scope: Literal["all", "payload", "tip-mass"] = Field(
+        "all", description="covariance reset: every parameter, only J1-J3, J8, J9, or along ∂σ/∂m_p")
     projection: bool = False
+    projection_mode: Literal["clamp", "consistent"] = Field(
+        "clamp", description="clamp J1-J3 only, or clamp and shift the others by their regression under P")
     jmin: float = Field(1e-5, gt=0)
     margin: float = Field(0.05, ge=0, lt=1)
+    feedforward_at: Literal["reference", "measured"] = Field(
+        "reference", description="controller.feedforward: gravity at θ_d or at the measured θ")
     excitation: float = Field(0.0, ge=0)
 
 

@@ -45,11 +45,14 @@ def controller_params(sc: Scenario) -> ControllerParams:
         arm_model = tuple(c.model_rotor_inertia)
     i = c.identification
     ident = IdentParams(
-        enabled=i.enabled, signals=i.signals, svf_cutoff_hz=i.svf_cutoff_hz, warmup=i.warmup,
+        enabled=i.enabled, signals=i.signals, svf_cutoff_hz=i.svf_cutoff_hz,
+        filter_columns=i.filter_columns, warmup=i.warmup,
         sigma0=i.sigma0, p0=i.p0, forgetting=i.forgetting,
         trace_max=math.inf if i.trace_max is None else i.trace_max, detect=i.detect,
         detect_threshold=i.detect_threshold, detect_count=i.detect_count, blanking=i.blanking,
-        p_reset=i.p_reset, projection=i.projection, jmin=i.jmin, margin=i.margin,
+        refractory=i.refractory, reset_scope=i.reset_scope,
+        p_reset=i.p_reset, projection=i.projection,
+        projection_mode=i.projection_mode, jmin=i.jmin, margin=i.margin,
         excitation=i.excitation)
     e1, e2 = _esds(c, 1, dt), _esds(c, 2, dt)
     if not c.lpf_cutoff_hz < 0.5 / dt:
@@ -61,7 +64,7 @@ def controller_params(sc: Scenario) -> ControllerParams:
         esds_velocity=e1, esds_acceleration=e2, lpf=LowPassParams(c.lpf_cutoff_hz, dt),
         memory=c.memory, lpf_position=c.lpf_position, mass_matrix=c.mass_matrix,
         mass_scale=c.mass_scale, mhat_fallback=c.mhat_fallback, ident=ident,
-        feedforward=c.feedforward, torque_limit=c.torque_limit,
+        feedforward=c.feedforward, feedforward_at=i.feedforward_at, torque_limit=c.torque_limit,
         glitch_threshold=c.glitch_threshold)
 
 
