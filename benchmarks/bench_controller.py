@@ -1,0 +1,123 @@
+"""The whole PID-DAC+SI controller step (paper claim 6): encoder, ESDS twice per joint, PID,
+DAC (Eq. 1), RLS (Eq. 10-11), 4 Hz low-pass, input and output checks.
+
+Side by side in one run, on the angles of a real closed-loop run of ``fig8-pidac-si-vertical``
+(so the RLS, the glitch checks and the ESDS see realistic signals):
+
+- ``step_python``: :meth:`pidac.controller.Controller.step` (the public API, with its copies);
+- ``step_stepper``: :class:`pidac.runner.ControllerStepper` (the lower-overhead public entry);
+- ``step_loop``: :func:`pidac.controller.controller_step` inside a compiled loop, per sample,
+  the reference θ_d, θ̇_d, θ̈_d evaluated each sample as in the closed loop.
+
+Run standalone: ``python benchmarks/bench_controller.py [--quick] [--json FILE]``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _common import PAPER, dump, interleaved, machine, ratio  # noqa: E402
+
+SCENARIO = "fig8-pidac-si-vertical"
+
+
+def _loop_kernel():
+    from pidac._jit import njit
+    from pidac.controller import controller_step
+    from pidac.reference import reference_into
+
+    @njit
+    def replay(cp, cs, rp, q, dt, Jt, at):
+        ref = np.zeros((3, 2))
+        qs = np.zeros(2)
+        out = np.zeros(2)
+        f = 0
+        for k in range(q.shape[0]):
+            t = k * dt
+            reference_into(rp, t, ref)
+            qs[0] = q[k, 0]
+            qs[1] = q[k, 1]
+            f |= controller_step(cp, cs, qs, t, ref, Jt, at, out)
+        return f
+    return replay
+
+
+def measure(quick: bool = False) -> dict:
+    import pidac
+    from pidac.controller import Controller
+    from pidac.reference import reference_into
+    from pidac.runner import ControllerStepper
+    from pidac.scenario import load_scenario
+    from pidac.simulate import build_run
+    reps = 7 if quick else 31
+    sc = load_scenario(SCENARIO)
+    t_end = 3.0 if quick else sc.simulation.t_end
+    res = pidac.simulate(sc, t_end=t_end)
+    q = np.ascontiguousarray(res.theta)
+    n, dt = q.shape[0], sc.simulation.dt
+    cparams, cp, cs, rp, *_ = build_run(sc, n)
+    J, arm = sc.arm.base_params(), sc.arm.armature()
+    replay = _loop_kernel()
+
+    m = min(n, 500)
+    refs = []
+    for k in range(m):
+        r = np.zeros((3, 2))
+        reference_into(rp, k * dt, r)
+        refs.append(r)
+    samples = [(np.ascontiguousarray(q[k]), k * dt, refs[k]) for k in range(m)]
+
+    # fresh controllers (restart at t = 0 each repetition), built before the timing
+    pool_py = [Controller(cparams) for _ in range(reps + 1)]
+    pool_st = [ControllerStepper(Controller(cparams)) for _ in range(reps + 1)]
+    pool_cs = [cparams.fresh_state() for _ in range(reps + 1)]
+
+    def py_steps():
+        step = pool_py.pop().step
+        for qk, t, r in samples:
+            step(qk, t, r)
+
+    def stepper_steps():
+        step = pool_st.pop()
+        for qk, t, r in samples:
+            step(qk, t, r)
+
+    def loop_steps():
+        replay(cp, pool_cs.pop(), rp, q, dt, J, arm)
+
+    r = interleaved({"step_python": (py_steps, m), "step_stepper": (stepper_steps, m),
+                     "step_loop": (loop_steps, n)}, reps)
+    us = lambda s: s * 1e6  # noqa: E731
+    out = {
+        "step_python_us": us(r["step_python"]["median"]),
+        "step_stepper_us": us(r["step_stepper"]["median"]),
+        "step_loop_us": us(r["step_loop"]["median"]),
+        "step_loop_p10_p90_us": [us(r["step_loop"]["p10"]), us(r["step_loop"]["p90"])],
+        "sample_period_us": PAPER["sample_period_us"], "samples": n, "repetitions": reps,
+    }
+    out["budget_fraction_python"] = out["step_python_us"] / PAPER["sample_period_us"]
+    out["budget_fraction_loop"] = out["step_loop_us"] / PAPER["sample_period_us"]
+    out["ratio_python_over_stepper"] = ratio(out["step_python_us"], out["step_stepper_us"])
+    out["ratio_period_over_stepper"] = ratio(PAPER["sample_period_us"], out["step_stepper_us"])
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--json")
+    a = ap.parse_args(argv)
+    r = measure(a.quick)
+    r["machine"] = machine()
+    print(dump(r))
+    if a.json:
+        with open(a.json, "w") as f:
+            f.write(dump(r))
+
+
+if __name__ == "__main__":
+    main()

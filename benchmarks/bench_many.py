@@ -1,0 +1,85 @@
+"""Many runs: :func:`pidac.simulate_many` in a process pool, and how its time grows.
+
+Paper-length runs of ``fig8-pidac-si-vertical`` (PID-DAC+SI, 15 s, 7,500 samples), each with
+its own seed and a 1e-6 rad seeded start perturbation (so no two runs are alike), on all the
+cores (2 here):
+
+- ``n_scaling``: wall time for N = 100, 300, 1000 runs (target: 1,000 in at most 60 s);
+- ``horizon_scaling``: 100 runs at t_end = 3.75, 7.5, 15, 30 s;
+- ``serial_100``: the same 100 runs with ``workers=1`` (in this process), for the pool's speed-up.
+
+Times include starting the pool and the one warm-up sample in the parent (compiled code is
+loaded from numba's cache, never compiled here: run ``pidac run`` once first).
+
+Run standalone: ``python benchmarks/bench_many.py [--quick] [--json FILE]``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _common import dump, machine  # noqa: E402
+
+SCENARIO = "fig8-pidac-si-vertical"
+
+
+def _scenarios(n: int):
+    from pidac.scenario import load_scenario
+    sc = load_scenario(SCENARIO)
+    return [sc.with_(simulation={"seed": i, "initial_perturbation": 1e-6}) for i in range(n)]
+
+
+def _timed(scs, **kw):
+    from pidac.batch import simulate_many
+    t0 = time.perf_counter()
+    out = simulate_many(scs, progress=kw.pop("progress", False), **kw)
+    wall = time.perf_counter() - t0
+    return wall, out
+
+
+def measure(quick: bool = False, progress: bool = False) -> dict:
+    from pidac.batch import default_workers
+    workers = default_workers()
+    if quick:
+        ns, horizons, n_h, t_end = (4, 8), (0.5, 1.0), 4, 1.0
+    else:
+        ns, horizons, n_h, t_end = (100, 300, 1000), (3.75, 7.5, 15.0, 30.0), 100, None
+    out = {"scenario": SCENARIO, "workers": workers, "n_scaling": [], "horizon_scaling": []}
+    for n in ns:
+        wall, res = _timed(_scenarios(n), workers=workers, t_end=t_end, progress=progress)
+        out["n_scaling"].append({"n": n, "t_end_s": t_end or 15.0, "wall_s": wall,
+                                 "ms_per_run": wall / n * 1e3, "runs_per_s": n / wall,
+                                 "diverged": sum(r["diverged"] for r in res)})
+    for h in horizons:
+        wall, _ = _timed(_scenarios(n_h), workers=workers, t_end=h)
+        out["horizon_scaling"].append({"n": n_h, "t_end_s": h, "wall_s": wall,
+                                       "ms_per_run": wall / n_h * 1e3,
+                                       "ms_per_simulated_s": wall / n_h / h * 1e3})
+    n_s = ns[0]
+    wall, _ = _timed(_scenarios(n_s), workers=1, t_end=t_end)
+    out["serial"] = {"n": n_s, "wall_s": wall, "ms_per_run": wall / n_s * 1e3}
+    pool = out["n_scaling"][0]
+    out["pool_speedup"] = wall / pool["wall_s"]
+    big = out["n_scaling"][-1]
+    out["largest"] = {"n": big["n"], "wall_s": big["wall_s"]}
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--json")
+    a = ap.parse_args(argv)
+    r = measure(a.quick, progress=True)
+    r["machine"] = machine()
+    print(dump(r))
+    if a.json:
+        with open(a.json, "w") as f:
+            f.write(dump(r))
+
+
+if __name__ == "__main__":
+    main()
