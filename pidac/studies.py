@@ -26,9 +26,10 @@ Limit cycle (:func:`limit_cycle`): the loop can settle into a 5.4 Hz oscillation
 tracking. The detector band-passes the tracking error θ_d − θ (true angles) to 3-8 Hz
 (4th-order Butterworth, zero phase), takes its RMS over 1 s windows every 0.5 s, and calls a
 limit cycle when the largest window RMS of either joint exceeds ``LC_THRESHOLD`` = 2 mrad.
-Measured on the working PID-DAC (fig7, 20 seeds): normal tracking gives 0.13-0.6 mrad in this
-band, a developed cycle 14-21 mrad, so the threshold sits a factor 3 above the one and 7 below
-the other. The window of the largest RMS also gives the cycle's frequency (Welch peak).
+Measured on the working PID-DAC (fig7 and the M̂ scan, 20 seeds): normal tracking gives
+0.13-0.7 mrad in this band, a developed cycle 14-57 mrad, so the threshold sits a factor 3
+above the one and 7 below the other. The window of the largest RMS also gives the cycle's
+frequency (peak of its zero-padded periodogram).
 
 Estimate errors are relative, |Ĵ_i − J_i| / |J_i|, against the truth at each sample (before
 or after the payload change); "from t" means the worst over [t, end].
@@ -108,15 +109,17 @@ def run_seeds(name: str, seeds: int, t_end: float | None = None, **sections) -> 
     ``sections`` override scenario sections as in :meth:`Scenario.with_`. Runs are memoized
     for the life of the process (the studies share several).
     """
-    key = (name, int(seeds), t_end, json.dumps(sections, sort_keys=True))
-    if key in _CACHE:
-        return _CACHE[key]
-    sc = load_scenario(name)
+    sec = json.dumps(sections, sort_keys=True)
+    sc = None
     out = []
     for s in range(int(seeds)):
-        sim = {"initial_perturbation": PERTURBATION, "seed": s}
-        out.append(simulate(sc.with_(simulation=sim, **sections), t_end=t_end))
-    _CACHE[key] = out
+        key = (name, s, t_end, sec)
+        if key not in _CACHE:
+            if sc is None:
+                sc = load_scenario(name)
+            sim = {"initial_perturbation": PERTURBATION, "seed": s}
+            _CACHE[key] = simulate(sc.with_(simulation=sim, **sections), t_end=t_end)
+        out.append(_CACHE[key])
     return out
 
 
@@ -154,7 +157,7 @@ def limit_cycle(res, t0: float, t1: float = math.inf) -> dict:
         return nan
     m = (res.t >= at - 1e-12) & (res.t < at + LC_WINDOW - 1e-12)
     j = int(np.argmax(np.sqrt(np.mean(e[m] ** 2, axis=0))))
-    f, p = signal.welch(res.error[m, j] - res.error[m, j].mean(), fs=1.0 / dt, nperseg=int(np.count_nonzero(m)))
+    f, p = signal.periodogram(e[m, j], fs=1.0 / dt, window="hann", nfft=16384)   # zero-padded peak
     k = (f >= LC_BAND[0]) & (f <= LC_BAND[1])
     return {"band_rms": best, "cycle": bool(best > LC_THRESHOLD), "freq": float(f[k][np.argmax(p[k])])}
 
@@ -336,14 +339,17 @@ def _tc(runs):
 
 # ----------------------------------------------------------------------------- M̂ study
 
-def mhat_study(*, seeds: int = 5, t_end: float | None = None, scales=DEFAULT_SCALES) -> dict:
+def mhat_study(*, seeds: int = 5, t_end: float | None = None, scales=DEFAULT_SCALES,
+               edge_seeds: int = 20) -> dict:
     """The DAC with M̂ = s·M_true (true M, switched at the change) for each s in ``scales``,
     beside the paper's SI, the improved SI (its estimates as M̂; and as configured, with M
     nominal and gravity feedforward), the oracle (s = 1), the stale nominal M and M̂ = 0.
 
     Per row, over the seeds: RMS error after the change and before it (mean / worst, mrad,
     per joint), the mean M̂/M_true ratio after the change (trace at the logged θ2), and the
-    limit cycles after the change (runs with one; the largest band RMS in mrad).
+    limit cycles after the change (runs with one; the largest band RMS in mrad). At the edge
+    (the true M, s = 1.05, the improved SI's M̂, the stale nominal M, M̂ = 0) the limit-cycle
+    count is repeated over ``edge_seeds`` seeds (0: skip), since it is rare there.
     """
     rows = []
     for s in scales:
@@ -410,6 +416,17 @@ def mhat_study(*, seeds: int = 5, t_end: float | None = None, scales=DEFAULT_SCA
                     "into the limit cycle. Which of the two states a run settles in depends on the start: "
                     "the seeds differ only by up to 1e-6 rad.")
         md.append("")
+    edge = []
+    if edge_seeds and edge_seeds > seeds and tc is not None:
+        for label, name, over in (("true M (oracle)", ORACLE, {}),
+                                  ("s = 1.05", SCALED, {"controller": {"mass_scale": 1.05}}),
+                                  ("improved SI, estimates as M̂", IMPROVED_MHAT, {}),
+                                  ("stale nominal M", NOMINAL, {}), ("M̂ = 0", ZERO, {})):
+            rs = run_seeds(name, edge_seeds, t_end, **over)
+            lcs = [limit_cycle(r, tc + 0.5) for r in rs]
+            edge.append({"label": label, "cycles": sum(1 for x in lcs if x["cycle"]), "n": len(rs)})
+        md += [f"Limit cycles after the change over {edge_seeds} seeds, at the edge: "
+               + "; ".join(f"{e['label']} {e['cycles']}/{e['n']}" for e in edge) + ".", ""]
     claims = []
     if s0 is not None and s1 is not None:
         r0, r1 = norm_after(s0), norm_after(s1)
@@ -419,9 +436,11 @@ def mhat_study(*, seeds: int = 5, t_end: float | None = None, scales=DEFAULT_SCA
             "measured": f"after-change RMS with M̂ = 0: {r0 * 1e3:.2f} mrad, with the true M: {r1 * 1e3:.2f} mrad "
                         f"(flat within {spread * 100:.1f} % without limit cycle); before the change "
                         f"{norm_before(s0) * 1e3:.2f} vs {norm_before(s1) * 1e3:.2f}; limit cycle from s = "
-                        f"{onset if onset is not None else '—'}",
+                        f"{onset if onset is not None else '—'}"
+                        + (f" ({seeds} seeds); with the true M in {edge[0]['cycles']}/{edge[0]['n']} seeds"
+                           if edge else ""),
             "holds": bool(r1 < 0.95 * r0)})
-    return {"rows": [{k: v for k, v in r.items() if k != "runs"} for r in rows], "onset": onset,
+    return {"rows": [{k: v for k, v in r.items() if k != "runs"} for r in rows], "onset": onset, "edge": edge,
             "best_scale": best["scale"] if best else None, "flat_spread": spread,
             "markdown": "\n".join(md), "claims": claims}
 
