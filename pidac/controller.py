@@ -3,9 +3,11 @@
 One sample of :func:`controller_step` (Fig. 2 and Fig. 4 of the paper):
 
 1. encoder: θ_m = quantize(θ_sensor)                               (Table 1 resolution)
-2. input check: a non-finite θ_m, or a jump larger than ``glitch_threshold`` in one sample,
-   holds the previous torque and raises a fault flag (blocks are not fed the bad value; after
-   ``glitch_resync`` consecutive jumps the new level is accepted and the ESDS re-started there)
+2. input check: a non-finite reading, a reading outside ±``angle_limit`` (the arm's range), or
+   a jump larger than ``glitch_threshold`` in one sample holds the previous torque and raises a
+   fault flag (blocks are not fed the bad value). After ``glitch_resync`` consecutive jumps to
+   a level inside the range, the new level is accepted (flag ``resync``) and the ESDS restarted
+   there: a frozen encoder that thaws is a real jump.
 3. ESDS twice: θ̇_e = x2 of stage 1 fed θ_m; θ̈_e = x2 of stage 2 fed θ̇_e   (Eq. 2-3)
 4. e = θ_d - θ_m, ė = θ̇_d - θ̇_e
 5. identification (optional): Λ(θ_m, θ̇_e, θ̈_e) and τ(k-1) feed the RLS (Eq. 9-11), or, with
@@ -53,7 +55,7 @@ PROJECTIONS = {"clamp": 1, "consistent": 2}
 
 FAULT_BITS = {
     "nonfinite_input": 1, "glitch": 2, "mhat_not_pd": 4, "saturated": 8,
-    "nonfinite_output": 16, "covariance_reset": 32, "dropped_sample": 64,
+    "nonfinite_output": 16, "covariance_reset": 32, "dropped_sample": 64, "resync": 128,
 }
 
 
@@ -65,7 +67,8 @@ def describe_flags(flags: int) -> list[str]:
 (C_KIND, C_MSRC, C_MSCALE, C_MEM, C_LPFPOS, C_ID, C_SIG, C_WARM, C_DET, C_DETTHR, C_DETN,
  C_BLANK, C_PRESET, C_PROJ, C_JMIN, C_MARGIN, C_EXC, C_FF, C_GLITCH, C_RESYNC, C_FALLBACK,
  C_LAM, C_TRMAX, C_RES, C_FLOOR, C_COLS, C_REFR, C_FFAT, C_RSCOPE, C_TIPDIR) = range(30)
-C_NCFG = C_TIPDIR + 9                  # cfg[C_TIPDIR:C_TIPDIR+9]: ∂σ/∂m_p of the model
+C_QLIM = C_TIPDIR + 9                  # cfg[C_TIPDIR:C_TIPDIR+9]: ∂σ/∂m_p of the model
+C_NCFG = C_QLIM + 1
 
 # misc state indices
 (S_TAU, S_V, S_D) = (0, 2, 4)          # mem block [0:6] for dac_compose
@@ -155,6 +158,7 @@ class ControllerParams:
     torque_limit: tuple | None = None            # controller-side saturation [N m]
     glitch_threshold: float = 0.2                # rad per sample
     glitch_resync: int = 5
+    angle_limit: float = 2 * math.pi             # |θ_m| beyond it is a sensor fault, never accepted
     encoder: EncoderParams = EncoderParams()
 
     def __post_init__(self):
@@ -201,6 +205,7 @@ class ControllerParams:
         cfg[C_FF] = FEEDFORWARD[self.feedforward]
         cfg[C_GLITCH] = self.glitch_threshold
         cfg[C_RESYNC] = self.glitch_resync
+        cfg[C_QLIM] = self.angle_limit
         cfg[C_FALLBACK] = FALLBACKS[self.mhat_fallback]
         cfg[C_LAM] = idp.forgetting
         cfg[C_TRMAX] = idp.trace_max
@@ -422,11 +427,14 @@ def controller_step(cp, cs, q_sensor, t, ref, J_true, arm_true, tau_out):
     bad = 0
     if not (math.isfinite(q_sensor[0]) and math.isfinite(q_sensor[1])):  # before quantizing: floor(NaN) is garbage
         bad = 1
+    elif abs(qm[0]) > cfg[C_QLIM] or abs(qm[1]) > cfg[C_QLIM]:
+        bad = 2                   # outside the arm's range: a sensor fault, however long it lasts
     elif ms[S_INIT] != 0.0 and (abs(qm[0] - ms[S_QPREV]) > cfg[C_GLITCH]
                                 or abs(qm[1] - ms[S_QPREV + 1]) > cfg[C_GLITCH]):
         ms[S_NGLITCH] += 1.0
         if ms[S_NGLITCH] >= cfg[C_RESYNC]:
             ms[S_INIT] = 0.0      # persistent jump: accept the new level, restart the ESDS there
+            flags |= 128
         else:
             bad = 2
     if bad != 0:

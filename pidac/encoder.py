@@ -19,9 +19,9 @@ PAPER_RESOLUTION = 2.0 * math.pi / 4000.0
 
 @njit
 def quantize_into(q, res, floor_mode, out):
-    """out[j] = res·round(q[j]/res) (or floor); res <= 0 passes q through unchanged."""
+    """out[j] = res·round(q[j]/res) (or floor); res <= 0 and non-finite q pass through unchanged."""
     for j in range(q.shape[0]):
-        if res <= 0.0:
+        if res <= 0.0 or not math.isfinite(q[j]):
             out[j] = q[j]
         elif floor_mode:
             out[j] = res * math.floor(q[j] / res)

@@ -107,3 +107,17 @@ class NativePlant:
                     self._tau[0], self._tau[1], self.dt / self.substeps, self.substeps)
         self.t += self.dt
         return self._tau.copy()
+
+
+def min_friction_eps(arm: ArmParams, h: float) -> float:
+    """Smallest tanh(θ̇/ε) width [rad/s] that fixed-step RK4 with step ``h`` integrates stably.
+
+    Near θ̇ = 0 the smoothed friction is a damper of slope C_c/ε acting on an inertia of at
+    least λ_min(M + Ia); RK4 is stable on that mode for h·C_c/(ε·λ_min) below 2.78. The margin
+    2.5 keeps clear of the edge.
+    """
+    from .arm import inertia
+    J = arm.base_params()
+    Ia = np.diag(arm.armature())
+    lam = min(np.linalg.eigvalsh(inertia(J, (0.0, q2)) + Ia)[0] for q2 in np.linspace(0, np.pi, 37))
+    return h * max(arm.cc1, arm.cc2) / (2.5 * lam)

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .arm import FRICTION_CODES, ArmParams
-from .controller import ControllerParams, IdentParams, describe_flags
+from .controller import FAULT_BITS, ControllerParams, IdentParams, describe_flags
 from .differentiator import ESDSParams
 from .filters import LowPassParams
 from .pid import PIDParams
@@ -113,10 +113,15 @@ class SimResult:
             "sigma_hat": None if self.sigma_hat is None or not len(self.sigma_hat) else self.sigma_hat[-1].tolist(),
             "sigma_true": self.sigma_true.tolist(),
             "faults": describe_flags(allflags),
-            "fault_samples": int(np.count_nonzero(self.flags & ~8 & ~32)),
+            "fault_samples": int(np.count_nonzero(self.flags & _INPUT_FAULTS)),
             "saturated_samples": int(np.count_nonzero(self.flags & 8)),
             "covariance_resets": int(np.count_nonzero(self.flags & 32)),
         }
+
+
+# bits that mean a bad signal or a lost sample (not saturation, resets or the M̂ fallback)
+_INPUT_FAULTS = sum(FAULT_BITS[k] for k in ("nonfinite_input", "glitch", "nonfinite_output",
+                                              "dropped_sample", "resync"))
 
 
 def _fault_pack(sc: Scenario, n: int):
@@ -164,6 +169,12 @@ def simulate(scenario: Scenario | str, *, t_end: float | None = None, plant: str
     s = sc.simulation
     n = max(1, int(round(s.t_end / s.dt)))
     cparams, cp, cs, rp, fp, rnd, arms = build_run(sc, n)
+    if s.friction == "tanh":
+        from .plant import min_friction_eps
+        need = max(min_friction_eps(a, s.dt / s.substeps) for a in arms)
+        if s.friction_eps < need:
+            raise ScenarioError(f"simulation.friction_eps: {s.friction_eps:g} rad/s is too stiff for RK4 "
+                                f"sub-steps of {s.dt / s.substeps:g} s (needs >= {need:.2g}, or more substeps)")
     x = np.zeros(4)
     x[:2] = s.initial_angle
     if s.initial_perturbation > 0:

@@ -138,3 +138,17 @@ def test_working_variants_are_stable_and_vertical_pid_is_worse():
     rms = lambda r: np.sqrt(np.mean(r.error[r.t > 1.0] ** 2))  # noqa: E731
     assert rms(r6) > 5 * rms(r5)
     assert rms(r6) > 5 * rms(r7)
+
+
+def test_too_stiff_friction_smoothing_is_refused_with_the_needed_value():
+    """tanh(θ̇/ε) with ε below h·C_c/(2.5 λ_min) makes RK4 unstable near θ̇ = 0: a clear error."""
+    from pidac.plant import min_friction_eps
+    from pidac.scenario import ScenarioError
+    arm = ArmParams.paper()
+    need = min_friction_eps(arm, 1e-4)
+    lam = min(np.linalg.eigvalsh(inertia(arm.base_params(), [0.0, q2]))[0] for q2 in np.linspace(-4, 4, 801))
+    assert need == pytest.approx(1e-4 * 0.012 / (2.5 * lam), rel=1e-3)
+    sc = load_scenario("fig5-pid-horizontal-printed")
+    with pytest.raises(ScenarioError, match="friction_eps"):
+        pidac.simulate(sc.with_(simulation={"friction_eps": need / 2}), t_end=0.1)
+    pidac.simulate(sc.with_(simulation={"friction_eps": need / 2, "substeps": 60}), t_end=0.1)

@@ -66,3 +66,9 @@ def test_small_motion_is_invisible():
 def test_params_rejected(kw):
     with pytest.raises(ValueError):
         EncoderParams(**kw)
+
+
+def test_nonfinite_readings_pass_through_the_quantizer():
+    """NaN/inf stay NaN/inf (the controller's input check must see them, not floor(NaN) garbage)."""
+    out = Encoder().read([math.nan, math.inf])
+    assert math.isnan(out[0]) and out[1] == math.inf

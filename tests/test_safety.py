@@ -106,16 +106,18 @@ def test_persistent_jump_is_resynced_after_glitch_resync_samples():
     k = _warm(c)
     tau_prev = c.step(_ref(k * DT)[0], k * DT, _ref(k * DT))
     offset = np.array([0.0, 0.5])               # e.g. an encoder that skipped 0.5 rad for good
-    held = []
+    held, resynced = [], []
     for i in range(1, 40):
         t = (k + i) * DT
         tau = c.step(_ref(t)[0] + offset, t, _ref(t))
         held.append(bool(c.flags & GLITCH))
+        resynced.append(bool(c.flags & FAULT_BITS["resync"]))
         if held[-1]:
             np.testing.assert_array_equal(tau, tau_prev)
         assert np.all(np.isfinite(tau))
     assert held[:n_resync - 1] == [True] * (n_resync - 1)
     assert not any(held[n_resync - 1:])          # accepted from the n-th jump on
+    assert resynced.index(True) == n_resync - 1 and sum(resynced) == 1   # and that sample is flagged
     esv = c.cs[0]                                # ESDS stage-1 state restarted at the new level
     assert abs(esv[1] - (_ref((k + 39) * DT)[0, 1] + 0.5)) < 0.05
 
@@ -346,9 +348,8 @@ def test_any_reading_sequence_gives_finite_torque_and_nonfinite_is_held(readings
         prev = tau
 
 
-@pytest.mark.xfail(strict=True, reason="controller bug: after glitch_resync samples any persistent level is "
-                   "accepted, even an absurd one (1e3 rad), and the torque follows it unflagged")
 def test_persistent_absurd_reading_never_reaches_the_torque():
+    """A level outside ±angle_limit is never re-synced to, however long it persists."""
     c = _controller()
     k = _warm(c)
     for i in range(1, 20):
