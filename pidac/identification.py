@@ -37,8 +37,21 @@ def rls_update(lam, trace_max, sigma, P, Lam, tau, W):
 
     W is the (2n + m + 1, m) workspace: rows [0, n) PΛᵀ, [n, 2n) K, [2n, 2n+m) chol(S),
     row 2n+m the a-priori error Λσ - τ. Returns ‖Λσ_{N-1} - τ‖².
+
+    The arithmetic is :func:`_rls_core`; for the arm's regressor (m = 2 outputs, n = 9
+    parameters) it is compiled with those sizes as constants, so the compiler unrolls the
+    short loops over the outputs (about 1.5x faster, the same operations in the same order:
+    bit-identical to the general path).
     """
     m, n = Lam.shape
+    if m == 2 and n == 9:
+        return _rls_core(lam, trace_max, sigma, P, Lam, tau, W, 2, 9)
+    return _rls_core(lam, trace_max, sigma, P, Lam, tau, W, m, n)
+
+
+@njit(inline="always")
+def _rls_core(lam, trace_max, sigma, P, Lam, tau, W, m, n):
+    """The body of :func:`rls_update` for an (m, n) regressor (m, n passed in, see there)."""
     PL = W[0:n]
     K = W[n:2 * n]
     L = W[2 * n:2 * n + m]
