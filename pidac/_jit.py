@@ -4,19 +4,64 @@ Every hot kernel in pidac is decorated with :func:`njit` from here: numba's
 ``njit(cache=True)``, so compiled code is reused between runs. With
 ``NUMBA_DISABLE_JIT=1`` numba turns the decorator into a no-op and the very same
 source runs as plain Python (the readable path the tests compare against).
+
+Cache safety: numba keys a cached function on its own source file only, but the closed loop
+inlines kernels from other modules (the controller, the blocks). After an edit of, say,
+``controller.py`` the cached loop would silently run the old controller. So the cache lives
+in a folder named by a hash of all of pidac's sources: any change to any of them compiles
+afresh. The base folder is ``$NUMBA_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/pidac/numba``
+(``~/.cache/pidac/numba``); folders of other source versions unused for a day are pruned.
 """
 from __future__ import annotations
 
+import hashlib
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
 import numba
 
-__all__ = ["njit", "JIT_DISABLED"]
+__all__ = ["njit", "JIT_DISABLED", "CACHE_DIR"]
 
 JIT_DISABLED = bool(numba.config.DISABLE_JIT)
 
 
+def _source_hash() -> str:
+    h = hashlib.sha1()
+    here = Path(__file__).parent
+    for f in sorted(here.glob("*.py")):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _cache_dir() -> str:
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "pidac", "numba")
+    name = "src-" + _source_hash()
+    for root in (base, os.path.join(tempfile.gettempdir(), f"pidac-numba-{os.getuid()}")):
+        path = os.path.join(root, name)
+        try:
+            os.makedirs(path, exist_ok=True)
+            if os.access(path, os.W_OK):
+                for old in Path(root).glob("src-*"):   # other versions, unused for a day
+                    if old.name != name and time.time() - old.stat().st_mtime > 86400:
+                        shutil.rmtree(old, ignore_errors=True)
+                return path
+        except OSError:
+            continue
+    return ""
+
+
+CACHE_DIR = _cache_dir()
+numba.config.CACHE_DIR = CACHE_DIR
+
+
 def njit(fn=None, **kw):
     """``numba.njit`` with ``cache=True`` and ``fastmath=False`` (bit-reproducible)."""
-    kw.setdefault("cache", True)
+    kw.setdefault("cache", bool(CACHE_DIR))
     kw.setdefault("fastmath", False)
     if fn is None:
         return lambda f: numba.njit(f, **kw)
