@@ -187,8 +187,8 @@ def markdown_table(rows: list[dict]) -> str:
             kept, div, deg = by[r["controller"]]
             (kept if r["bound_kept"] else div if r["diverged"] else deg).append(r["fault"])
     for c, (kept, div, deg) in by.items():
-        lines.append(f"- **{c}** keeps the bound under: {', '.join(kept) or 'none'}; degrades beyond it under: "
-                     f"{', '.join(deg) or 'none'}; diverges under: {', '.join(div) or 'none'}.")
+        lines.append(f"- **{c}** keeps the bound under: {', '.join(kept) or 'no fault'}; degrades beyond it under: "
+                     f"{', '.join(deg) or 'no fault'}; diverges under: {', '.join(div) or 'no fault'}.")
     return "\n".join(lines)
 
 

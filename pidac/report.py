@@ -115,7 +115,7 @@ def _claims_rows(seeds, t_end, progress, label, **over):
     si_tot, dac_tot = _agg(tot["fig8-pidac-si-vertical"]), _agg(tot["fig7-pidac-vertical"])
     si_aft, dac_aft = _agg(aft["fig8-pidac-si-vertical"]), _agg(aft["fig7-pidac-vertical"])
     si_bef, dac_bef = _agg(bef["fig8-pidac-si-vertical"]), _agg(bef["fig7-pidac-vertical"])
-    c4 = si_aft[0] < dac_aft[0] and si_tot[0] < dac_tot[0]
+    c4 = si_aft[0] <= 0.95 * dac_aft[0] and si_tot[0] <= 0.95 * dac_tot[0]   # as pidac.studies
     m = 1e3
     return [
         ("1", label, "PID is much worse in the vertical plane than in the horizontal one (Figs. 5-6)",
@@ -129,7 +129,8 @@ def _claims_rows(seeds, t_end, progress, label, **over):
          f"RMS mean/worst over seeds [mrad]: whole run SI {si_tot[0] * m:.2f}/{si_tot[1] * m:.2f} vs "
          f"DAC {dac_tot[0] * m:.2f}/{dac_tot[1] * m:.2f}; 0.5 s to the change SI {si_bef[0] * m:.2f} vs "
          f"DAC {dac_bef[0] * m:.2f}; after SI {si_aft[0] * m:.2f}/{si_aft[1] * m:.2f} vs "
-         f"DAC {dac_aft[0] * m:.2f}/{dac_aft[1] * m:.2f}", c4, "SI mean RMS lower, whole run and after"),
+         f"DAC {dac_aft[0] * m:.2f}/{dac_aft[1] * m:.2f}", c4,
+         "SI mean RMS ≥ 5 % lower, whole run and after the change"),
     ]
 
 
