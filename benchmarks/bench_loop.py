@@ -88,18 +88,19 @@ def measure(quick: bool = False) -> dict:
     pidac.simulate(sc)
     run()
     mujoco_step_time(sc.arm, t_end=0.1)
-    from pidac.batch import default_workers, limit_blas_threads
-    blas_default = int(os.environ.get("OPENBLAS_NUM_THREADS", default_workers()))
+    from pidac.batch import blas_threads_limited
     T = {"simulate": [], "simulate_blas1": [], "loop": [], "mujoco_rk4": [], "mujoco_euler": []}
     clock = time.perf_counter
     for _ in range(outer):
-        for blas, key in ((blas_default, "simulate"), (1, "simulate_blas1")):
-            limit_blas_threads(blas)
+        for _ in range(inner):
+            t0 = clock()
+            pidac.simulate(sc)
+            T["simulate"].append(clock() - t0)
+        with blas_threads_limited(1):
             for _ in range(inner):
                 t0 = clock()
                 pidac.simulate(sc)
-                T[key].append(clock() - t0)
-        limit_blas_threads(blas_default)
+                T["simulate_blas1"].append(clock() - t0)
         for _ in range(inner):
             cs = cparams.fresh_state()
             t0 = clock()
@@ -114,7 +115,7 @@ def measure(quick: bool = False) -> dict:
         "scenario": SCENARIO, "t_end_s": t_end, "samples": n, "substeps": sc.simulation.substeps,
         "simulate_ms": ms("simulate"),
         "simulate_p10_p90_ms": [st["simulate"]["p10"] * 1e3, st["simulate"]["p90"] * 1e3],
-        "simulate_blas1_ms": ms("simulate_blas1"), "blas_threads_default": blas_default,
+        "simulate_blas1_ms": ms("simulate_blas1"),
         "loop_ms": ms("loop"),
         "loop_per_sample_us": st["loop"]["median"] / n * 1e6,
         "mujoco_rk4_ms": ms("mujoco_rk4"), "mujoco_euler_ms": ms("mujoco_euler"),

@@ -6,7 +6,8 @@ cores (2 here):
 
 - ``n_scaling``: wall time for N = 100, 300, 1000 runs (target: 1,000 in at most 60 s);
 - ``horizon_scaling``: 100 runs at t_end = 3.75, 7.5, 15, 30 s;
-- ``serial_100``: the same 100 runs with ``workers=1`` (in this process), for the pool's speed-up.
+- ``serial``: the first N with ``workers=1`` (in this process, BLAS limited to one thread as
+  in the workers), for the pool's speed-up.
 
 Times include starting the pool and the one warm-up sample in the parent (compiled code is
 loaded from numba's cache, never compiled here: run ``pidac run`` once first).

@@ -20,12 +20,15 @@ How the pool is set up, and why:
 - BLAS threads: a worker is one process per core, so BLAS is asked for one thread in each
   worker (``OPENBLAS_NUM_THREADS=1`` and friends for spawned workers, and the same limit at run
   time through OpenBLAS's ``set_num_threads`` where the library exposes it). Otherwise each
-  worker's idle BLAS threads spin on the other workers' cores.
+  worker's idle BLAS threads spin on the other workers' cores (each run packs its controller
+  with a little SciPy, which wakes them). ``workers=1`` runs in the calling process with the
+  same limit, restored afterwards.
 - Work is sent in chunks of several scenarios (fewer round trips); the progress bar (tqdm, on
   stderr) advances per finished scenario chunk.
 """
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import math
 import multiprocessing as mp
@@ -37,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["simulate_many", "limit_blas_threads", "default_workers"]
+__all__ = ["simulate_many", "limit_blas_threads", "blas_threads_limited", "default_workers"]
 
 _BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 _ARRAY_FIELDS = ("t", "theta", "theta_d", "tau", "flags", "sigma_hat")
@@ -51,32 +54,57 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def limit_blas_threads(n: int = 1) -> int:
-    """Ask every OpenBLAS loaded in this process (NumPy's, SciPy's) for ``n`` threads.
-
-    Returns how many libraries were limited (0 where none exposes ``*openblas_set_num_threads*``).
-    """
-    done = 0
+def _openblas_libs():
+    """(set_num_threads, get_num_threads) of every OpenBLAS loaded in this process."""
     try:
         with open("/proc/self/maps") as f:
             paths = {line.split()[-1] for line in f if "openblas" in line.lower() and "/" in line}
     except OSError:
-        return 0
+        return []
+    out = []
     for p in sorted(paths):
         try:
             lib = ctypes.CDLL(p)
         except OSError:
             continue
-        for sym in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
-                    "openblas_set_num_threads64_", "openblas_set_num_threads"):
-            fn = getattr(lib, sym, None)
-            if fn is not None:
-                fn.argtypes = [ctypes.c_int]
-                fn.restype = None
-                fn(int(n))
-                done += 1
-                break
-    return done
+        for pre in ("scipy_", ""):
+            for suf in ("64_", ""):
+                st = getattr(lib, f"{pre}openblas_set_num_threads{suf}", None)
+                gt = getattr(lib, f"{pre}openblas_get_num_threads{suf}", None)
+                if st is not None and gt is not None:
+                    st.argtypes, st.restype = [ctypes.c_int], None
+                    gt.argtypes, gt.restype = [], ctypes.c_int
+                    out.append((st, gt))
+                    break
+            else:
+                continue
+            break
+    return out
+
+
+def limit_blas_threads(n: int = 1) -> int:
+    """Ask every OpenBLAS loaded in this process (NumPy's, SciPy's) for ``n`` threads.
+
+    Returns how many libraries were set (0 where none exposes ``*openblas_set_num_threads*``).
+    """
+    libs = _openblas_libs()
+    for st, _ in libs:
+        st(int(n))
+    return len(libs)
+
+
+@contextlib.contextmanager
+def blas_threads_limited(n: int = 1):
+    """Within the block every loaded OpenBLAS uses ``n`` threads; the previous counts come back after."""
+    libs = _openblas_libs()
+    before = [gt() for _, gt in libs]
+    for st, _ in libs:
+        st(int(n))
+    try:
+        yield
+    finally:
+        for (st, _), k in zip(libs, before):
+            st(int(k))
 
 
 def _resolve(scenarios):
@@ -182,9 +210,10 @@ def simulate_many(scenarios, *, workers: int | None = None, t_end: float | None 
     try:
         if workers == 1:
             out = []
-            for sc in scs:
-                out.append(_one(sc, t_end, arrays))
-                bar.update(1)
+            with blas_threads_limited(1):
+                for sc in scs:
+                    out.append(_one(sc, t_end, arrays))
+                    bar.update(1)
             return out
         _warm_up(scs[0])
         results: list = [None] * n
