@@ -162,6 +162,10 @@ def format_table(rows: list[dict], r: dict | None = None) -> str:
 def run_bench(json_path: str | None = None, quick: bool = False, only: tuple | None = None) -> dict:
     """Run the benchmarks, print the table, optionally write everything as JSON; returns it."""
     from . import __version__
+    if json_path:
+        parent = Path(json_path).resolve().parent
+        if not parent.is_dir():
+            raise OSError(f"--json: folder {parent} does not exist")
     names = [m for m in MODULES if only is None or m in only]
     if quick:
         names = [m for m in names if m != "bench_compile"]
@@ -182,8 +186,6 @@ def run_bench(json_path: str | None = None, quick: bool = False, only: tuple | N
            "seconds": took}
     if json_path:
         p = Path(json_path)
-        if p.parent and not p.parent.exists():
-            raise OSError(f"--json: folder {p.parent} does not exist")
         tmp = p.with_name(p.name + ".tmp")
         tmp.write_text(json.dumps(doc, indent=2, default=float))
         os.replace(tmp, p)
