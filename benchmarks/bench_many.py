@@ -9,6 +9,11 @@ cores (2 here):
 - ``serial``: the first N with ``workers=1`` (in this process, BLAS limited to one thread as
   in the workers), for the pool's speed-up.
 
+- ``hardware_scaling``: the machine's own parallel scaling, with no pool at all: K runs in one
+  child process alone, then in two child processes at once; (2K / wall of two) / (K / wall of
+  one). On this 2-vCPU machine it is well below 2 (the vCPUs share a physical core or are
+  contended), which bounds what any pool can gain.
+
 Times include starting the pool and the one warm-up sample in the parent (compiled code is
 loaded from numba's cache, never compiled here: run ``pidac run`` once first).
 
@@ -41,6 +46,34 @@ def _timed(scs, **kw):
     return wall, out
 
 
+_CHILD = """
+import sys, time, pidac
+from pidac.batch import blas_threads_limited
+from pidac.scenario import load_scenario
+sc = load_scenario(%r).with_(simulation={"t_end": %r})
+pidac.simulate(sc)
+with blas_threads_limited(1):
+    t0 = time.perf_counter()
+    for _ in range(%d):
+        pidac.simulate(sc)
+    print(time.perf_counter() - t0)
+"""
+
+
+def hardware_scaling(k: int, t_end: float) -> dict:
+    """Wall of k runs in one child alone, and in each of two children at once."""
+    import subprocess
+    code = _CHILD % (SCENARIO, t_end, k)
+
+    def start():
+        return subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    one = float(start().communicate()[0])
+    a, b = start(), start()
+    two = [float(a.communicate()[0]), float(b.communicate()[0])]
+    return {"runs_per_process": k, "t_end_s": t_end, "one_alone_s": one, "two_at_once_s": two,
+            "throughput_scaling": (2 * k / max(two)) / (k / one)}
+
+
 def measure(quick: bool = False, progress: bool = False) -> dict:
     from pidac.batch import default_workers
     workers = default_workers()
@@ -64,6 +97,7 @@ def measure(quick: bool = False, progress: bool = False) -> dict:
     out["serial"] = {"n": n_s, "wall_s": wall, "ms_per_run": wall / n_s * 1e3}
     pool = out["n_scaling"][0]
     out["pool_speedup"] = wall / pool["wall_s"]
+    out["hardware_scaling"] = hardware_scaling(5 if quick else 40, t_end or 15.0)
     big = out["n_scaling"][-1]
     out["largest"] = {"n": big["n"], "wall_s": big["wall_s"]}
     return out

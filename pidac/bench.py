@@ -135,7 +135,8 @@ def _rows(r: dict, quick: bool) -> list[dict]:
         rows.append(_row(f"simulate_many, {big['n']} runs x {big['t_end_s']:g} s, {b['workers']} workers",
                          big["wall_s"], "s", "1000 runs <= 60 s",
                          judge(big["n"] >= 1000 and big["wall_s"] <= 60.0), None,
-                         f"{big['ms_per_run']:.1f} ms/run, pool speed-up {b['pool_speedup']:.2f}x"))
+                         f"{big['ms_per_run']:.1f} ms/run, pool/serial {b['pool_speedup']:.2f}x "
+                         f"(2 processes: {b['hardware_scaling']['throughput_scaling']:.2f}x)"))
     return rows
 
 
