@@ -215,7 +215,9 @@ class RLS:
     ``RLS(sigma0, P0, forgetting=1.0)``; Table 2: σ0 = 0, P0 = 100·I.
 
     σ, P and the workspace live in one buffer (see :func:`rls_update_packed`); ``sigma`` and
-    ``P`` are views of it, updated in place (assigning to them copies into the buffer).
+    ``P`` are views of it, updated in place (assigning to them copies into the buffer). The
+    buffer is laid out for the number of outputs m of the first update; an update with another
+    m moves σ and P to a new buffer, so views taken before then stop following the estimates.
     """
 
     def __init__(self, sigma0, P0, forgetting: float = 1.0, *, trace_max: float = math.inf):
