@@ -5,7 +5,7 @@ Side by side in one run, on the angles of a real closed-loop run of ``fig8-pidac
 (so the RLS, the glitch checks and the ESDS see realistic signals):
 
 - ``step_python``: :meth:`pidac.controller.Controller.step` (the public API, with its copies);
-- ``step_stepper``: :class:`pidac.runner.ControllerStepper` (the lower-overhead public entry);
+- ``step_stepper``: ``Controller.step(..., out=buf)`` (no copy of the torque: the 2 ms-loop use);
 - ``step_loop``: :func:`pidac.controller.controller_step` inside a compiled loop, per sample,
   the reference θ_d, θ̇_d, θ̈_d evaluated each sample as in the closed loop.
 
@@ -50,7 +50,6 @@ def measure(quick: bool = False) -> dict:
     import pidac
     from pidac.controller import Controller
     from pidac.reference import reference_into
-    from pidac.runner import ControllerStepper
     from pidac.scenario import load_scenario
     from pidac.simulate import build_run
     reps = 7 if quick else 31
@@ -73,7 +72,7 @@ def measure(quick: bool = False) -> dict:
 
     # fresh controllers (restart at t = 0 each repetition), built before the timing
     pool_py = [Controller(cparams) for _ in range(reps + 1)]
-    pool_st = [ControllerStepper(Controller(cparams)) for _ in range(reps + 1)]
+    pool_st = [Controller(cparams) for _ in range(reps + 1)]
     pool_cs = [cparams.fresh_state() for _ in range(reps + 1)]
 
     def py_steps():
@@ -82,9 +81,10 @@ def measure(quick: bool = False) -> dict:
             step(qk, t, r)
 
     def stepper_steps():
-        step = pool_st.pop()
+        step = pool_st.pop().step
+        buf = np.zeros(2)
         for qk, t, r in samples:
-            step(qk, t, r)
+            step(qk, t, r, buf)
 
     def loop_steps():
         replay(cp, pool_cs.pop(), rp, q, dt, J, arm)

@@ -84,11 +84,11 @@ def _rows(r: dict, quick: bool) -> list[dict]:
     if "bench_controller" in r:
         b = r["bench_controller"]
         rows += [
-            _row("controller step, Controller.step", b["step_python_us"], "µs", "<= 3 µs",
+            _row("controller step, Controller.step (copy)", b["step_python_us"], "µs", "<= 3 µs",
                  judge(b["step_python_us"] <= 3.0), "fits 2 ms", f"{b['budget_fraction_python'] * 100:.2f} % of T"),
-            _row("controller step, ControllerStepper", b["step_stepper_us"], "µs", "<= 3 µs",
+            _row("controller step, Controller.step(out=)", b["step_stepper_us"], "µs", "<= 3 µs",
                  judge(b["step_stepper_us"] <= 3.0), "fits 2 ms",
-                 f"Controller.step/this {b['ratio_python_over_stepper']:.2f}x"),
+                 f"copy/out= {b['ratio_python_over_stepper']:.2f}x"),
             _row("controller step, inside the loop (+ref)", b["step_loop_us"], "µs", "<= 1 µs",
                  judge(b["step_loop_us"] <= 1.0), "fits 2 ms", f"{b['budget_fraction_loop'] * 100:.3f} % of T"),
         ]

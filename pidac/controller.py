@@ -524,26 +524,43 @@ def controller_step(cp, cs, q_sensor, t, ref, J_true, arm_true, tau_out):
     return flags
 
 
+_F8 = np.dtype(np.float64)
+
+
 class Controller:
-    """Thin class over :func:`controller_step`: ``reset()``, ``step(q_sensor, t, ref) -> τ``."""
+    """Thin class over :func:`controller_step`: ``reset()``, ``step(q_sensor, t, ref) -> τ``.
+
+    ``step`` calls the compiled kernel's entry point directly (looked up once, so there is no
+    per-call type dispatch). It returns a copy of the torque, or writes it into ``out`` (2,)
+    and returns ``out`` (no allocation: the 2 ms-loop use). ``q_sensor`` (2,) and ``ref``
+    (3, 2) as C-contiguous float64 arrays take the fast path; anything else is converted.
+    """
 
     def __init__(self, params: ControllerParams = ControllerParams()):
         self.params = params
         self.cp, self.cs = params.pack()
-        self._q = np.zeros(2)
-        self._ref = np.zeros((3, 2))
         self._tau = np.zeros(2)
         self._Jt = params.model.base_params()
         self._at = np.asarray(params.model_rotor_inertia, float)
         self.flags = 0
+        get = getattr(controller_step, "get_overload", None)
+        if get is None:                       # NUMBA_DISABLE_JIT: the plain function
+            self._fn = controller_step
+        else:
+            import numba
+            args = (self.cp, self.cs, np.zeros(2), 0.0, np.zeros((3, 2)), self._Jt, self._at, self._tau)
+            sig = tuple(numba.typeof(a) for a in args)
+            if sig not in controller_step.overloads:
+                controller_step.compile(sig)
+            self._fn = get(sig)
 
     def reset(self) -> None:
         self.cs = self.params.fresh_state()
 
     def set_truth(self, J_true, armature_true) -> None:
         """What the oracle mass-matrix options see (the plant's true J and armature)."""
-        self._Jt = np.asarray(J_true, float)
-        self._at = np.asarray(armature_true, float)
+        self._Jt[:] = J_true
+        self._at[:] = armature_true
 
     @property
     def sigma(self) -> np.ndarray:
@@ -553,9 +570,12 @@ class Controller:
     def P(self) -> np.ndarray:
         return self.cs[5].copy()
 
-    def step(self, q_sensor, t: float, ref) -> np.ndarray:
-        self._q[:] = q_sensor
-        self._ref[:] = ref
-        self.flags = int(controller_step(self.cp, self.cs, self._q, float(t), self._ref,
-                                         self._Jt, self._at, self._tau))
-        return self._tau.copy()
+    def step(self, q_sensor, t: float, ref, out=None) -> np.ndarray:
+        if not (type(q_sensor) is np.ndarray and type(ref) is np.ndarray and q_sensor.dtype is _F8
+                and ref.dtype is _F8 and q_sensor.shape == (2,) and ref.shape == (3, 2)
+                and q_sensor.flags.c_contiguous and ref.flags.c_contiguous):
+            q_sensor = np.ascontiguousarray(np.broadcast_to(np.asarray(q_sensor, float), (2,)))
+            ref = np.ascontiguousarray(np.broadcast_to(np.asarray(ref, float), (3, 2)))
+        buf = self._tau if out is None else out
+        self.flags = int(self._fn(self.cp, self.cs, q_sensor, float(t), ref, self._Jt, self._at, buf))
+        return buf.copy() if out is None else out

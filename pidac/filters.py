@@ -14,6 +14,7 @@ F·τ (the same filter on both sides of Λσ = τ).
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -121,18 +122,25 @@ class SVFParams:
             raise ValueError(f"SVF dt must be finite and > 0, got {self.dt}")
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
-        w = 2.0 * math.pi * self.cutoff_hz
-        # (s + w)^4 = s^4 + 4w s^3 + 6w² s² + 4w³ s + w⁴
-        A = np.zeros((4, 4))
-        A[0, 1] = A[1, 2] = A[2, 3] = 1.0
-        A[3] = [-w**4, -4 * w**3, -6 * w**2, -4 * w]
-        B = np.array([[0.0], [0.0], [0.0], [w**4]])
-        Ad, Bd, *_ = signal.cont2discrete((A, B, np.eye(4), np.zeros((4, 1))), self.dt, method="zoh")
-        return np.ascontiguousarray(Ad), np.ascontiguousarray(Bd[:, 0])
+        """(A_d, B_d), fresh copies (computed once per cut-off and dt)."""
+        Ad, Bd = _svf_matrices(self.cutoff_hz, self.dt)
+        return Ad.copy(), Bd.copy()
 
     def settling_time(self) -> float:
         """About when the start-up transient has decayed below 1 % (warm-up to skip) [s]."""
         return 10.0 / (2.0 * math.pi * self.cutoff_hz)
+
+
+@functools.lru_cache(maxsize=64)
+def _svf_matrices(cutoff_hz: float, dt: float):
+    w = 2.0 * math.pi * cutoff_hz
+    # (s + w)^4 = s^4 + 4w s^3 + 6w² s² + 4w³ s + w⁴
+    A = np.zeros((4, 4))
+    A[0, 1] = A[1, 2] = A[2, 3] = 1.0
+    A[3] = [-w**4, -4 * w**3, -6 * w**2, -4 * w]
+    B = np.array([[0.0], [0.0], [0.0], [w**4]])
+    Ad, Bd, *_ = signal.cont2discrete((A, B, np.eye(4), np.zeros((4, 1))), dt, method="zoh")
+    return np.ascontiguousarray(Ad), np.ascontiguousarray(Bd[:, 0])
 
 
 class SVF:

@@ -22,7 +22,7 @@ from .controller import controller_step
 from .plant import clip_torque, rk4_advance
 from .reference import reference_into
 
-__all__ = ["run_native", "run_plant", "sample_io", "FAULT_FIELDS", "LoopBuffers", "ControllerStepper"]
+__all__ = ["run_native", "run_plant", "sample_io", "FAULT_FIELDS", "LoopBuffers"]
 
 # fault pack: noise_std [rad], spike_prob, spike_mag [rad], freeze_t0, freeze_t1 [s],
 # drop_prob, jitter (fraction of T), delay (samples: 0 or 1)
@@ -166,48 +166,3 @@ class LoopBuffers:
         return self.t, self.q, self.qd, self.tau, self.sigma, self.flags
 
 
-_F8 = np.dtype(np.float64)
-_ND = np.ndarray
-
-
-class ControllerStepper:
-    """A lower-overhead ``Controller.step`` from Python, for hardware-in-the-loop use.
-
-    ``step = ControllerStepper(controller)``; ``tau = step(q_sensor, t, ref)``. The same
-    compiled :func:`pidac.controller.controller_step` on the controller's own parameters and
-    state (so ``controller.reset()``, ``controller.sigma`` and ``controller.flags`` keep working),
-    without the per-call copies of ``Controller.step`` and without numba's per-call type
-    dispatch (its compiled entry point is looked up once). ``q_sensor`` (2,) and ``ref`` (3, 2)
-    should be C-contiguous float64 arrays (anything else is converted, slower). The torque is
-    written into ``out`` (2,) if given, else into an internal buffer that the next call
-    overwrites; the returned array is that buffer.
-    """
-
-    def __init__(self, controller):
-        from .controller import controller_step
-        self.controller = controller
-        self._tau = np.zeros(2)
-        c = controller
-        args = (c.cp, c.cs, np.zeros(2), 0.0, np.zeros((3, 2)), np.asarray(c._Jt, float),
-                np.asarray(c._at, float), self._tau)
-        get = getattr(controller_step, "get_overload", None)
-        if get is None:                       # NUMBA_DISABLE_JIT: the plain function
-            self._fn = controller_step
-        else:
-            import numba
-            sig = tuple(numba.typeof(a) for a in args)
-            if sig not in controller_step.overloads:
-                controller_step.compile(sig)
-            self._fn = get(sig)
-
-    def __call__(self, q_sensor, t, ref, out=None):
-        if not (type(q_sensor) is _ND and type(ref) is _ND and q_sensor.dtype is _F8
-                and ref.dtype is _F8 and q_sensor.flags.c_contiguous and ref.flags.c_contiguous
-                and q_sensor.shape == (2,) and ref.shape == (3, 2)):
-            q_sensor = np.ascontiguousarray(np.broadcast_to(np.asarray(q_sensor, float), (2,)))
-            ref = np.ascontiguousarray(np.broadcast_to(np.asarray(ref, float), (3, 2)))
-        if out is None:
-            out = self._tau
-        c = self.controller
-        c.flags = self._fn(c.cp, c.cs, q_sensor, float(t), ref, c._Jt, c._at, out)
-        return out
