@@ -1,4 +1,4 @@
-"""``pidac bench``: the timing figures of issue #5 beside the paper's numbers and the targets.
+"""``pidac bench``: the timing figures beside the paper's numbers and the targets.
 
 The measurements are the scripts in the source tree's ``benchmarks/`` folder (each runnable on
 its own); this module runs them, one after the other, and prints one table:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 
 __all__ = ["main"]
@@ -118,7 +119,8 @@ def _cmd_run(a) -> int:
     s = res.summary()
     state = f"DIVERGED at t = {s['t_diverged']:.3f} s" if s["diverged"] else (
         "rms error " + ", ".join(f"{v * 1e3:.3f}" for v in s["rms_error"]) + " mrad")
-    print(f"{s['scenario']}: {state}; wrote {a.out}/summary.json, log.csv, figures")
+    what = "summary.json, log.csv" + ("" if a.no_figures else ", figures")
+    print(f"{s['scenario']}: {state}; wrote {what} to {a.out}")
     return 0
 
 
@@ -162,6 +164,9 @@ def main(argv=None) -> int:
         a = _parser().parse_args(argv)
         return {"scenarios": _cmd_scenarios, "run": _cmd_run, "reproduce": _cmd_reproduce,
                 "faults": _cmd_faults, "soak": _cmd_soak, "bench": _cmd_bench}[a.cmd](a)
+    except BrokenPipeError:        # e.g. `pidac scenarios | head -1`: stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (UserError, ScenarioError, OutputError) as e:
         msg = str(e)
     except ValidationError as e:

@@ -81,7 +81,7 @@ W_QM, W_VEL, W_ACC, W_E, W_DE, W_U, W_TAU, W_IOLD, W_TAUID, W_SVFU0, W_SVFU1, W_
 
 @dataclass(frozen=True)
 class IdentParams:
-    """Online identification (paper Eq. 7-11) and the improvements of issue 7, each a named option.
+    """Online identification (paper Eq. 7-11) and its improvements, each a named option.
 
     Paper (defaults): signals="esds" (Λ from θ_m and the ESDS estimates, τ = previous torque),
     σ0 = 0 ("zero"), P0 = 100·I, no forgetting, no detection, no projection, no gating.

@@ -16,9 +16,9 @@ The paper leaves three things open; each is a named option (``memory``, ``lpf_po
     ``"whole"``             : d = m + a,        τ = LPF[d + u]
     ``"none"``              : d = m + a,        τ = d + u
 
-A throwaway prototype found only ``applied`` + ``dac-path`` stable, i.e.
-τ(k) = LPF[τ(k-1) + M̂(θ̈_d - θ̈_e)] + Kp e + Kd ė + Ki ∫e; its memory then acts as integral
-action on the PID output. ``pidac reproduce`` re-measures every combination.
+Of the nine combinations only ``applied`` + ``dac-path`` tracks well (``pidac reproduce``
+measures every one, report §3), i.e. τ(k) = LPF[τ(k-1) + M̂(θ̈_d - θ̈_e)] + Kp e + Kd ė + Ki ∫e;
+its memory then acts as integral action on the PID output.
 
 DAC is a form of time-delay control / incremental nonlinear dynamic inversion: the memory
 term stands for everything the model M θ̈ does not explain.

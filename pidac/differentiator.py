@@ -1,15 +1,16 @@
 """ESDS: Estimation of Smoothed and Differential values by Sliding mode (paper Eq. 2-3).
 
-    ẋ1 = x2
-    ẋ2 = -UR² · sat((S·(x1 - y) + x2) / φ),   sat(σ) = σ for |σ| < 1, sign(σ) otherwise   (Eq. 3)
+    ẋ1 = x2                                                                       (Eq. 2)
+    ẋ2 = -UR² · sat((S·(x1 - y) + x2) / φ)                                         (Eq. 2)
+    sat(σ) = σ for |σ| < 1, sign(σ) otherwise                                       (Eq. 3)
 
 x1 smooths y and x2 estimates ẏ. Inside the boundary layer the filter is linear,
 K = UR²/φ:  X2/Y = K·S·s / (s² + K·s + K·S).
 
 Discretization (``method``), with h = T / substeps and the input y held over the sample:
 - ``"euler"`` (default, ``substeps=1``): x1 ← x1 + h·x2,  x2 ← x2 + h·f(x1, x2)  (both from
-  the old state). A throwaway prototype found this stable in the closed loop and more
-  sub-steps destabilizing (more lag); the closed-loop report re-measures it.
+  the old state). In the closed loop this is stable; 2 or more sub-steps diverge
+  (``pidac reproduce`` measures each, report §3).
 - ``"semi-implicit"``: x2 ← x2 + h·f(x1, x2), then x1 ← x1 + h·x2 (new x2): symplectic Euler.
 
 The velocity + acceleration estimator of the paper ("ESDS twice", Fig. 2) is two cascaded
@@ -106,7 +107,7 @@ class ESDSParams:
                                _vec(self.ur2, n, "UR²"), _vec(self.s, n, "S"), _vec(self.phi, n, "φ")))
 
 
-# Table 2, subscripts read as stages (SPEC §2): 1 = angle → velocity, 2 = velocity → acceleration.
+# Table 2, subscripts read as stages (the "joint" reading diverges: see the report): 1 = angle → velocity, 2 = velocity → acceleration.
 PAPER_STAGE1 = ESDSParams(ur2=1500.0, s=160.0, phi=2.0)
 PAPER_STAGE2 = ESDSParams(ur2=1500.0, s=150.0, phi=20.0)
 

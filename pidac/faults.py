@@ -1,4 +1,4 @@
-"""Fault table: every fault under every controller (issue 6, item 4); ``pidac faults``.
+"""Fault table: every fault under every controller ; ``pidac faults``.
 
 Each fault is a set of scenario options (``[faults]``, ``[[payload]]``, torque limits) applied
 to the working scenarios of Figs. 6-8, one per controller:
@@ -13,7 +13,7 @@ once. For every run the table reports
 
 - diverged: |θ| past ``simulation.bound`` or a non-finite state (n of the seeds)
 - flags: the controller's fault flags raised (those beyond the no-fault run's own flags;
-  ``mhat_not_pd`` is raised in every sample of the paper's PID-DAC+SI, see SPEC §4)
+  ``mhat_not_pd`` is raised in every sample of the paper's PID-DAC+SI, see the identification study)
 - rms and max |e| per joint on the true angles (worst seed), in mrad
 - bound kept: not diverged and max |e| ≤ ``BOUND_FACTOR`` (2) × the no-fault run's max |e| on
   both joints, for every seed
@@ -187,8 +187,8 @@ def markdown_table(rows: list[dict]) -> str:
             kept, div, deg = by[r["controller"]]
             (kept if r["bound_kept"] else div if r["diverged"] else deg).append(r["fault"])
     for c, (kept, div, deg) in by.items():
-        lines.append(f"- **{c}** keeps the bound under: {', '.join(kept) or 'no fault'}; degrades beyond it under: "
-                     f"{', '.join(deg) or 'no fault'}; diverges under: {', '.join(div) or 'no fault'}.")
+        lines.append(f"- **{c}** keeps the bound under: {', '.join(kept) or '—'}; degrades beyond it under: "
+                     f"{', '.join(deg) or '—'}; diverges under: {', '.join(div) or '—'}.")
     return "\n".join(lines)
 
 
@@ -208,7 +208,7 @@ def fault_report(t_end: float | None = None, seeds: int = 3) -> dict:
     """The fault table as a section of ``pidac reproduce``'s report: {"markdown", "rows", "claims"}."""
     t_end = 15.0 if t_end is None else t_end
     rows = fault_rows(t_end=t_end, seeds=seeds)
-    md = ["## Faults (issue 6)", ""] + _intro(t_end, seeds) + [markdown_table(rows), "",
+    md = ["## Faults", ""] + _intro(t_end, seeds) + [markdown_table(rows), "",
           "Fault definitions: " + "; ".join(f"`{f.name}`: {f.description}" for f in FAULTS) + ".", ""]
     return {"markdown": "\n".join(md), "rows": rows, "claims": []}
 

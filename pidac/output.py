@@ -18,6 +18,9 @@ import numpy as np
 __all__ = ["write_run", "atomic_dir", "OutputError", "check_writable", "to_json"]
 
 
+MANIFEST = ".pidac-files"
+
+
 class OutputError(OSError):
     """The output folder cannot be written."""
 
@@ -47,7 +50,11 @@ def _umask() -> int:
 
 @contextlib.contextmanager
 def atomic_dir(out: str | Path):
-    """Yield a temporary folder; on success its files are moved into ``out``."""
+    """Yield a temporary folder; on success its files are moved into ``out``.
+
+    ``out/.pidac-files`` lists what was written, so a later run into the same folder removes
+    the earlier run's files it does not write again (and nothing else).
+    """
     out = check_writable(out)
     base = out.parent if not out.exists() else out
     created = []                      # parents made here, removed again if the block fails
@@ -62,7 +69,19 @@ def atomic_dir(out: str | Path):
         tmp.chmod(0o777 & ~_umask())          # mkdtemp makes it 0700; give it the usual mode
         try:
             yield tmp
+            new = sorted(f.name for f in tmp.iterdir())
+            (tmp / MANIFEST).write_text("\n".join(new) + "\n")
             if out.exists():
+                # what an earlier pidac run wrote here and this one does not: remove (no stale
+                # figures beside a new summary); the user's own files are left alone
+                old = out / MANIFEST
+                stale = set(old.read_text().split()) - set(new) if old.is_file() else set()
+                for name in stale:
+                    p = out / name
+                    if p.is_dir() and not p.is_symlink():
+                        shutil.rmtree(p, ignore_errors=True)
+                    elif p.exists() or p.is_symlink():
+                        p.unlink()
                 for f in tmp.iterdir():
                     dest = out / f.name
                     if dest.is_dir():

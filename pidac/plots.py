@@ -26,10 +26,12 @@ def plot_error(res, path, joints=(0, 1)):
     """Angular error θ_d - θ (true angles) per joint against time, as Fig. 5-11."""
     fig, axes = plt.subplots(len(joints), 1, figsize=(7, 2.4 * len(joints)), sharex=True, squeeze=False)
     for ax, j in zip(axes[:, 0], joints):
-        ax.plot(res.t, res.error[:, j] * 1e3, lw=0.7)
+        ax.plot(res.t, res.error[:, j] * 1e3, lw=0.7, label="θ_d − θ")
         _mark_change(ax, res)
         ax.set_ylabel(f"error joint {j + 1} [mrad]")
         ax.grid(alpha=0.3)
+    if res.t_change is not None:
+        axes[0, 0].legend(fontsize=7, loc="upper right")
     if res.diverged:
         axes[0, 0].set_title(f"DIVERGED at t = {res.t_diverged:.3f} s", color="red", fontsize=9)
     axes[-1, 0].set_xlabel("time [s]")
@@ -66,10 +68,16 @@ def plot_estimates(res, path):
         ax.plot(res.t, truth, "k--", lw=0.8, label="true")
         lo, hi = np.min(truth), np.max(truth)
         span = max(abs(hi), abs(lo), 1e-9)
-        ax.set_ylim(lo - 1.5 * span, hi + 1.5 * span)
-        ax.set_title(f"J{i + 1} [{_J_UNITS[i]}]", fontsize=9)
+        ylo, yhi = lo - 1.5 * span, hi + 1.5 * span
+        ax.set_ylim(ylo, yhi)
+        est = res.sigma_hat[:, i]
+        off = np.mean((est < ylo) | (est > yhi))
+        if off > 0:   # say so rather than let the curve vanish off the axes
+            ax.text(0.02, 0.04, f"off scale {off * 100:.0f} % of the time", transform=ax.transAxes,
+                    fontsize=7, color="C3")
+        ax.set_title(f"J{i + 1} [{_J_UNITS[i]}]: final {est[-1]:.3g}, true {truth[-1]:.3g}", fontsize=8)
         ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=7)
+    axes[0, 0].legend(fontsize=7, loc="upper right")
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     fig.suptitle(_title(res, "online estimates against truth"), fontsize=10)

@@ -44,6 +44,10 @@ def _mrad(v, nd=2) -> str:
     return " / ".join(f"{x * 1e3:.{nd}f}" for x in v)
 
 
+def _verdict(holds) -> str:
+    return "n/a" if holds is None else ("yes" if holds else "no")
+
+
 def _status(res) -> str:
     return f"diverged at {res.t_diverged:.3f} s" if res.diverged else "stable"
 
@@ -81,7 +85,7 @@ def _section_figures(tmp, t_end, progress):
                         f"[fig]({name}/error.png) |")
     md = ["## 1. The paper's simulations (Figs. 5-8)", "",
           "Errors are θ_d − θ on the true angles, in mrad, joint 1 / joint 2. *working* = Table 1-2 plus "
-          "5e-4 kg m² rotor inertia per joint (§3); *printed* = Table 1-2 exactly.", "",
+          "5e-4 kg m² rotor inertia per joint (why: §4); *printed* = Table 1-2 exactly.", "",
           "| scenario | controller | plane | variant | result | RMS | max | RMS after change | figure |",
           "|---|---|---|---|---|---|---|---|---|", *rows, ""]
     for base in PAPER_FIGURES:
@@ -94,11 +98,12 @@ _ALT = {"arm": {"rotor_inertia": [0.0, 0.0]}, "controller": {"kd": [1.2, 1.2]}}
 
 
 def _claims_rows(seeds, t_end, progress, label, **over):
-    """Claims 1-4 of SPEC §7 measured on one variant over several seeds."""
+    """The paper's claims 1-4 measured on one variant over several seeds."""
     progress(f"claims, {label}, {seeds} seeds")
     runs = {n: _seeded(n, seeds, t_end, **over) for n in PAPER_FIGURES}
     tc = runs["fig7-pidac-vertical"][0].t_change
-    tc = 7.5 if tc is None else tc
+    na = tc is None                       # the runs end before the payload change
+    tc = math.inf if na else tc
     tot = {n: [rms_norm(rms_window(r)) for r in rs] for n, rs in runs.items()}
     aft = {n: [rms_norm(rms_window(r, tc)) for r in rs] for n, rs in runs.items()}
     bef = {n: [rms_norm(rms_window(r, 0.5, tc)) for r in rs] for n, rs in runs.items()}
@@ -117,7 +122,7 @@ def _claims_rows(seeds, t_end, progress, label, **over):
     si_bef, dac_bef = _agg(bef["fig8-pidac-si-vertical"]), _agg(bef["fig7-pidac-vertical"])
     c4 = si_aft[0] <= 0.95 * dac_aft[0] and si_tot[0] <= 0.95 * dac_tot[0]   # as pidac.studies
     m = 1e3
-    return [
+    rows = [
         ("1", label, "PID is much worse in the vertical plane than in the horizontal one (Figs. 5-6)",
          f"RMS ratio vertical / horizontal = {r1:.1f}x", r1 >= 3, "ratio ≥ 3"),
         ("2", label, "PID-DAC is much better than PID in the vertical plane (Figs. 6-7)",
@@ -132,6 +137,10 @@ def _claims_rows(seeds, t_end, progress, label, **over):
          f"DAC {dac_aft[0] * m:.2f}/{dac_aft[1] * m:.2f}", c4,
          "SI mean RMS ≥ 5 % lower, whole run and after the change"),
     ]
+    if na:      # claims 3 and 4 are about the payload change: not measurable without it
+        rows = rows[:2] + [(a, v, b, "not measurable: the runs end before the payload change", None, e)
+                           for a, v, b, _, _, e in rows[2:]]
+    return rows
 
 
 def _section_claims(seeds, t_end, progress):
@@ -144,9 +153,10 @@ def _section_claims(seeds, t_end, progress):
           "sqrt(mean of the two joints' squared RMS). Each claim is measured on the working variant and on "
           "the alternative deviation; the criterion is stated beside each verdict.", "",
           "| # | variant | the paper says | measured here | holds | criterion |", "|---|---|---|---|---|---|"]
-    md += [f"| {a} | {v} | {b} | {c} | **{'yes' if d else 'no'}** | {e} |" for a, v, b, c, d, e in rows]
+    md += [f"| {a} | {v} | {b} | {c} | **{_verdict(d)}** | {e} |" for a, v, b, c, d, e in rows]
     md.append("")
-    claims = [{"claim": a, "variant": v, "paper": b, "measured": c, "holds": bool(d)} for a, v, b, c, d, _ in rows]
+    claims = [{"claim": a, "variant": v, "paper": b, "measured": c, "holds": None if d is None else bool(d)}
+              for a, v, b, c, d, _ in rows]
     return "\n".join(md), claims
 
 
@@ -279,16 +289,54 @@ def _section_experiment(tmp, t_end, progress):
     return "\n".join(md), claims
 
 
-def _optional(fn_path: str, progress, label, **kw):
-    """Sections written by other modules; absent modules are reported, not hidden."""
-    mod, fn = fn_path.rsplit(".", 1)
+def _section_timing(progress):
+    """Claims 5-6 from the benchmark scripts (short runs; ``pidac bench`` has the full table)."""
+    progress("timing (claims 5-6)")
     try:
-        import importlib
-        f = getattr(importlib.import_module(mod), fn)
-    except (ImportError, AttributeError):
-        return None
-    progress(label)
-    return f(**kw)
+        from .bench import _load
+        rls = _load("bench_rls").measure(quick=True)
+        ctl = _load("bench_controller").measure(quick=True)
+    except OSError as e:
+        return f"## Timing (claims 5-6)\n\nNot measured here: {e}. Run `pidac bench`.\n", []
+    us_rls, us_off = rls["rls_loop_us"], rls["offline_ls_500_us"]
+    us_step = ctl["step_python_us"]
+    r5 = us_off / us_rls
+    md = ["## Timing (claims 5-6)", "",
+          "Short benchmark runs on this machine (medians; `pidac bench` gives the full table with targets).", "",
+          "| # | the paper says | measured here | holds |", "|---|---|---|---|",
+          f"| 5 | online update 0.076 ms against 1.2 ms for offline least squares over 500 samples (16x) | "
+          f"RLS update {us_rls:.2f} µs in the compiled loop, {rls['rls_python_us']:.2f} µs from Python; offline "
+          f"lstsq over 500 samples {us_off:.0f} µs ({r5:.0f}x) | **{_verdict(r5 > 10)}** |",
+          f"| 6 | the controller fits a 2 ms sample period | whole PID-DAC+SI step {us_step:.2f} µs from Python, "
+          f"{ctl['step_loop_us']:.2f} µs in the loop ({us_step / 2000 * 100:.2f} % of T) | "
+          f"**{_verdict(us_step < 200)}** |", ""]
+    claims = [{"claim": "5", "paper": "online update much cheaper than offline LS over 500 samples",
+               "measured": f"{us_rls:.2f} µs vs {us_off:.0f} µs", "holds": bool(r5 > 10)},
+              {"claim": "6", "paper": "controller fits a 2 ms period",
+               "measured": f"{us_step:.2f} µs per step", "holds": bool(us_step < 200)}]
+    return "\n".join(md), claims
+
+
+def _number_sections(parts: list[str]) -> list[str]:
+    """Number the top-level sections 1, 2, ... in order (whatever module wrote them)."""
+    out, k = [], 0
+    for p in parts:
+        lines = []
+        for line in p.split("\n"):
+            if line.startswith("## ") and not line.startswith("## Verdicts"):
+                k += 1
+                title = line[3:].lstrip("0123456789. ")
+                line = f"## {k}. {title}"
+            lines.append(line)
+        out.append("\n".join(lines))
+    return out
+
+
+def _glance(claims) -> str:
+    rows = [f"| {c['claim']} | {c.get('variant', '—')} | {c['paper']} | **{_verdict(c['holds'])}** |"
+            for c in claims]
+    return "\n".join(["## Verdicts at a glance", "", "Details and numbers in the sections below.", "",
+                      "| claim | variant | the paper says | holds here |", "|---|---|---|---|", *rows, ""])
 
 
 def reproduce(*, out, t_end: float | None = None, seeds: int = 5, mujoco: bool = True) -> Path:
@@ -305,20 +353,25 @@ def reproduce(*, out, t_end: float | None = None, seeds: int = 5, mujoco: bool =
             exp_md, exp_claims = _section_experiment(tmp, t_end, progress)
             parts.append(exp_md)
             claims += exp_claims
-        for path, label, kw in (("pidac.studies.mhat_study", "M̂ study", {"seeds": seeds, "t_end": t_end}),
-                                ("pidac.studies.identification_study", "identification study",
-                                 {"seeds": seeds, "t_end": t_end}),
-                                ("pidac.faults.fault_report", "fault table", {"t_end": t_end})):
-            r = _optional(path, progress, label, **kw)
-            if r is not None:
-                parts.append(r["markdown"])
-                claims += r.get("claims", [])
+        t_md, t_claims = _section_timing(progress)
+        parts.append(t_md)
+        claims += t_claims
+        from .faults import fault_report
+        from .studies import identification_study, mhat_study
+        for fn, label, kw in ((mhat_study, "M̂ study", {"seeds": seeds, "t_end": t_end}),
+                              (identification_study, "identification study", {"seeds": seeds, "t_end": t_end}),
+                              (fault_report, "fault table", {"t_end": t_end})):
+            progress(label)
+            r = fn(**kw)
+            parts.append(r["markdown"])
+            claims += r.get("claims", [])
         head = ["# pidac: reproduction of 'Performance Improvement of PID-DAC-Nonlinear-Compensator by "
                 "Applying Online System Identification'", "",
                 f"Generated by `pidac reproduce` in {time.perf_counter() - t_start:.1f} s"
                 + (f" with every run's t_end set to {t_end} s" if t_end else "") + ". All numbers measured in this run.",
                 ""]
-        (tmp / "report.md").write_text("\n".join(head + parts) + "\n")
+        text = "\n".join(head + [_glance(claims)] + _number_sections(parts)) + "\n"
+        (tmp / "report.md").write_text(text)
         (tmp / "claims.json").write_text(to_json(claims) + "\n")
     path = out / "report.md"
     progress(f"done: {path}")

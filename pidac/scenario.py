@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 from .arm import ArmParams
 
@@ -130,7 +130,11 @@ class Controller(_M):
         "plant", description="rotor inertia the controller knows: the plant's, none, or values")
     feedforward: Literal["none", "gravity", "gravity+friction"] = "none"
     torque_limit: Pair | None = None
-    glitch_threshold: float = Field(0.2, gt=0)
+    glitch_threshold: float = Field(0.2, gt=0, le=10, description="rad per sample: a larger jump is a glitch")
+    angle_limit: float = Field(2 * math.pi, gt=0, le=100, description="|θ_m| beyond it [rad] is a sensor fault")
+    encoder_resolution: float = Field(2 * math.pi / 4000, ge=0, le=0.1,
+                                      description="encoder step [rad] (Table 1: 2π/4000; 0 = ideal)")
+    encoder_rounding: Literal["round", "floor"] = "round"
     identification: Identification = Identification()
 
     @field_validator("kp", "ki", "kd")
@@ -183,6 +187,9 @@ class Faults(_M):
 
 
 class Scenario(_M):
+    """One run, validated. ``source`` says where it was read from (a built-in name, a file, or
+    "python"); copies made by :meth:`with_` say "<source> (modified)"."""
+    _source: str = PrivateAttr("python")
     name: str = Field("custom", min_length=1, max_length=100)
     description: str = ""
     figure: str = Field("", description="paper figure this reproduces, if any")
@@ -245,7 +252,13 @@ class Scenario(_M):
                 data[k] = _merge(data[k], v)
             else:
                 data[k] = v
-        return parse_scenario(data, source=self.name)
+        out = parse_scenario(data, source=self.name)
+        out._source = self._source if self._source.endswith("(modified)") else f"{self._source} (modified)"
+        return out
+
+    @property
+    def source(self) -> str:
+        return self._source
 
 
 def _merge(a: dict, b: dict) -> dict:
@@ -360,4 +373,6 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         raise ScenarioError(f"{source}: invalid TOML: {str(e).splitlines()[0]}") from None
     if not data:
         raise ScenarioError(f"{source}: empty scenario file (only comments, no keys)")
-    return parse_scenario(data, source=source)
+    sc = parse_scenario(data, source=source)
+    sc._source = source
+    return sc

@@ -12,6 +12,7 @@ import numpy as np
 from .arm import FRICTION_CODES, ArmParams
 from .controller import FAULT_BITS, ControllerParams, IdentParams, describe_flags
 from .differentiator import ESDSParams
+from .encoder import EncoderParams
 from .filters import LowPassParams
 from .pid import PIDParams
 from .reference import default_multisine, pack_reference
@@ -65,7 +66,8 @@ def controller_params(sc: Scenario) -> ControllerParams:
         memory=c.memory, lpf_position=c.lpf_position, mass_matrix=c.mass_matrix,
         mass_scale=c.mass_scale, mhat_fallback=c.mhat_fallback, ident=ident,
         feedforward=c.feedforward, feedforward_at=i.feedforward_at, torque_limit=c.torque_limit,
-        glitch_threshold=c.glitch_threshold)
+        glitch_threshold=c.glitch_threshold, angle_limit=c.angle_limit,
+        encoder=EncoderParams(c.encoder_resolution, c.encoder_rounding))
 
 
 @dataclass
@@ -106,7 +108,8 @@ class SimResult:
             **{k: self.meta.get(k) for k in ("controller", "plane", "variant", "plant", "figure")},
             "diverged": bool(self.diverged),
             "t_diverged": self.t_diverged,
-            "t_end": float(self.t[-1]) if self.t.size else 0.0,
+            "t_end": self.meta.get("t_end"),
+            "t_simulated": self.meta.get("t_simulated"),
             "t_change": self.t_change,
             "rms_error": m["rms"], "max_error": m["max"],
             "rms_error_after_change": ma["rms"], "max_error_after_change": ma["max"],
@@ -116,6 +119,8 @@ class SimResult:
             "fault_samples": int(np.count_nonzero(self.flags & _INPUT_FAULTS)),
             "saturated_samples": int(np.count_nonzero(self.flags & 8)),
             "covariance_resets": int(np.count_nonzero(self.flags & 32)),
+            "source": self.meta.get("source"),
+            "config": self.meta["scenario_obj"].model_dump(mode="json") if "scenario_obj" in self.meta else None,
         }
 
 
@@ -153,6 +158,7 @@ def simulate(scenario: Scenario | str, *, t_end: float | None = None, plant: str
              seed: int | None = None, log_stride: int | None = None) -> SimResult:
     """Run one scenario (a :class:`Scenario`, a built-in name or a TOML path)."""
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    source = sc.source
     sim_over = {}
     if t_end is not None:
         if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
@@ -209,6 +215,7 @@ def simulate(scenario: Scenario | str, *, t_end: float | None = None, plant: str
         diverged=bool(div), t_diverged=(done - 1) * s.dt if div else None, t_change=t_ch,
         meta={"controller": _controller_label(sc), "plane": sc.arm.plane, "variant": sc.variant,
               "plant": s.plant, "figure": sc.figure, "dt": s.dt, "scenario_obj": sc,
+              "t_end": n * s.dt, "t_simulated": done * s.dt, "source": source,
               "sigma_true_events": [(float(t), a.base_params()) for t, a in zip(ev_t, arms[1:])]})
 
 

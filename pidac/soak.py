@@ -1,4 +1,4 @@
-"""Soak test: PID-DAC with online identification over a long simulated time (issue 6, item 5).
+"""Soak test: PID-DAC with online identification over a long simulated time.
 
 ``soak(hours=1.0)`` runs ``fig8-pidac-si-vertical`` (payload 0.100 → 0.250 kg at 7.5 s, then
 the 0.7 rad, 5 s sine keeps running) for ``hours`` of simulated time: 1 hour is 1.8 million

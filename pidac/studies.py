@@ -1,4 +1,4 @@
-"""Studies of issue 7: what the online identification reaches, where its estimates help, and
+"""Studies of the online identification: what the online identification reaches, where its estimates help, and
 the paper's claim 4 ("PID-DAC with online identification is better than PID-DAC, also after
 the change"), settled with numbers.
 
@@ -11,7 +11,7 @@ data, a ``markdown`` string (tables for ``pidac reproduce``) and a ``claims`` li
   the improved SI (its estimates as M̂, and as configured), the oracle (true M, switched at the
   change), the stale nominal M and M̂ = 0.
 - :func:`identification_study`: improved SI against the paper's SI and the M choices, the
-  issue's targets, the exciting identification phase, the batch least-squares bound on the
+  identification targets, the exciting identification phase, the batch least-squares bound on the
   same data, gravity feedforward for PID and PID-DAC, the ablation of every option, and the
   claim-4 verdict.
 - :func:`claim4_verdict`: the verdict on claim 4 (also part of :func:`identification_study`).
@@ -488,7 +488,7 @@ def _nanmax(vals) -> float:
 
 
 def identification_study(*, seeds: int = 5, t_end: float | None = None) -> dict:
-    """Improved SI vs the paper's SI and the M choices, the issue's targets, the exciting
+    """Improved SI vs the paper's SI and the M choices, the identification targets, the exciting
     identification phase, the batch least-squares bound, gravity feedforward, the ablation."""
     md, claims, targets = ["## Identification: what the data allow, where the estimates help", ""], [], []
 
@@ -672,7 +672,7 @@ def identification_study(*, seeds: int = 5, t_end: float | None = None) -> dict:
            "|---|---|---|---|---|---|---|---|---|", *ab_rows, ""]
 
     # --- targets table
-    tmd = ["### The issue's targets", "", "| target | measured | met |", "|---|---|---|"]
+    tmd = ["### Targets of the improved identification", "", "| target | measured | met |", "|---|---|---|"]
     for t, m, ok in targets:
         tmd.append(f"| {t} | {m} | {'—' if ok is None else ('**yes**' if ok else '**no**')} |")
     md[2:2] = tmd + [""]
@@ -685,7 +685,7 @@ def identification_study(*, seeds: int = 5, t_end: float | None = None) -> dict:
     pid_v = np.mean([rms_norm(v) for v in ff_data["PID, vertical (Fig. 6)"]["rms_all"]])
     pid_h = np.mean([rms_norm(v) for v in ff_data["PID, horizontal (Fig. 5)"]["rms_all"]])
     pid_ff = np.mean([rms_norm(v) for v in ff_data["PID, vertical + identified gravity ff"]["rms_all"]])
-    claims.append({"claim": "issue 7: gravity feedforward (PID)",
+    claims.append({"claim": "identified gravity feedforward (PID)",
                    "paper": "PID is limited by the gravity term in the vertical plane (Figs. 5-6)",
                    "measured": f"whole-run RMS: PID vertical {pid_v * 1e3:.1f}, with identified gravity ff "
                                f"{pid_ff * 1e3:.1f}, horizontal {pid_h * 1e3:.1f} mrad",

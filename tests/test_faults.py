@@ -121,7 +121,7 @@ def test_pidac_faults_command_writes_md_and_json_atomically(tmp_path, capsys):
     (out / "mine.txt").write_text("keep")
     assert main(["faults", "--out", str(out), "--t-end", "0.5"]) == 0
     assert "faults.md" in capsys.readouterr().out
-    assert sorted(p.name for p in out.iterdir()) == ["faults.json", "faults.md", "mine.txt"]
+    assert sorted(p.name for p in out.iterdir()) == [".pidac-files", "faults.json", "faults.md", "mine.txt"]
     md = (out / "faults.md").read_text()
     data = json.loads((out / "faults.json").read_text())
     assert data["t_end"] == 0.5 and len(data["rows"]) == len(CONTROLLERS) * len(FAULTS)

@@ -179,7 +179,7 @@ def test_atomic_dir_into_an_existing_folder_keeps_other_files(tmp_path):
     assert sorted(os.listdir(out)) == ["keep.txt"]
     with atomic_dir(out) as tmp:
         (tmp / "summary.json").write_text("{}")
-    assert sorted(os.listdir(out)) == ["keep.txt", "summary.json"]
+    assert sorted(os.listdir(out)) == [".pidac-files", "keep.txt", "summary.json"]
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root can write anywhere")
@@ -384,3 +384,17 @@ def test_random_t_end_text_is_rejected_or_sane(tmp_path_factory, s):
 
 def test_output_error_is_one_line_oserror():
     assert issubclass(OutputError, OSError)
+
+
+def test_a_second_run_into_the_same_folder_leaves_no_stale_files(tmp_path):
+    """Files of an earlier run that the new one does not write are removed; the user's stay."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    with atomic_dir(out) as tmp:
+        (tmp / "summary.json").write_text("{}")
+        (tmp / "estimates.png").write_text("x")
+    with atomic_dir(out) as tmp:
+        (tmp / "summary.json").write_text("{\"second\": 1}")
+    assert sorted(os.listdir(out)) == [".pidac-files", "keep.txt", "summary.json"]
+    assert "second" in (out / "summary.json").read_text()
