@@ -152,3 +152,24 @@ def test_too_stiff_friction_smoothing_is_refused_with_the_needed_value():
     with pytest.raises(ScenarioError, match="friction_eps"):
         pidac.simulate(sc.with_(simulation={"friction_eps": need / 2}), t_end=0.1)
     pidac.simulate(sc.with_(simulation={"friction_eps": need / 2, "substeps": 60}), t_end=0.1)
+
+
+def test_controller_class_replays_the_compiled_loop_bit_for_bit():
+    """Controller.step (flat buffers, Python entry) == the controller inside run_native."""
+    from pidac.controller import Controller
+    from pidac.reference import reference_into
+    from pidac.simulate import build_run
+    sc = load_scenario("fig8-pidac-si-vertical")
+    res = pidac.simulate(sc, t_end=3.0)
+    cparams, cp, cs, rp, *_ = build_run(sc, len(res.t))
+    c = Controller(cparams)
+    ref = np.zeros((3, 2))
+    out = np.zeros(2)
+    taus = np.zeros_like(res.tau)
+    for k, t in enumerate(res.t):
+        reference_into(rp, t, ref)
+        taus[k] = c.step(np.ascontiguousarray(res.theta[k]), t, ref, out)
+    np.testing.assert_array_equal(taus, res.tau)
+    np.testing.assert_array_equal(c.sigma, res.sigma_hat[-1])
+    c.reset()
+    assert np.all(c.sigma == 0) and np.all(c.P == 100.0 * np.eye(9))
