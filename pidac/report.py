@@ -274,18 +274,21 @@ def _section_experiment(tmp, t_end, progress):
                     f"{_mrad(np.asarray(a)[1:])} | {', '.join(r.summary()['faults']) or '—'} |")
     order = sorted(res, key=lambda r: rms_window(r)[1] if not r.diverged else math.inf)
     rank = " < ".join(r.meta["controller"] for r in order)
-    holds = [r.meta["controller"] for r in order][:1] == ["pidac-si"]
+    j2 = {r.meta["controller"]: rms_window(r)[1] for r in res}
+    r_si, r_dac = j2["pidac-si"] / j2["pidac"], j2["pidac"] / j2["pid"]
+    holds = bool(r_si <= 0.95 and r_dac <= 0.95)       # each at least 5 % better, as in §2
     md = ["## 6. The experiment on MuJoCo (Figs. 9-11)", "",
           "The real arm of Sec. 5 is stood in for by MuJoCo with effects the controller's model does not "
           "know (see each scenario's TOML): rotor inertia, MuJoCo's frictionloss, a torque limit. "
           "Payload +0.150 kg at 10 s; joint 2 as in the paper.", "",
           "| scenario | controller | result | RMS joint 2 [mrad] | after change | flags |",
           "|---|---|---|---|---|---|", *rows, "",
-          f"Ranking by joint-2 RMS (best first): {rank}. The paper: PID-DAC+SI best, then PID-DAC, then PID "
-          f"— **{'holds' if holds else 'does not hold'}** here.", "",
+          f"Ranking by joint-2 RMS (best first): {rank}; PID-DAC+SI / PID-DAC = {r_si:.2f}, PID-DAC / PID = "
+          f"{r_dac:.3f}. The paper: PID-DAC+SI best, then PID-DAC, then PID; with the criterion 'each at "
+          f"least 5 % lower' this **{'holds' if holds else 'does not hold'}** here.", "",
           "![experiment](experiment-joint2.png)", ""]
     claims = [{"claim": "exp", "paper": "PID-DAC+SI outperforms PID and PID-DAC on the arm (Figs. 9-11)",
-               "measured": rank, "holds": holds}]
+               "measured": f"{rank} (SI/DAC {r_si:.2f}, DAC/PID {r_dac:.3f})", "holds": holds}]
     return "\n".join(md), claims
 
 
