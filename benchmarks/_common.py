@@ -68,3 +68,19 @@ def machine() -> dict:
 
 def dump(obj) -> str:
     return json.dumps(obj, indent=2, default=float)
+
+
+def standalone(measure, doc: str, argv=None) -> dict:
+    """The shared command line of every benchmark script: ``[--quick] [--json FILE]``."""
+    import argparse
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--json")
+    a = ap.parse_args(argv)
+    r = measure(a.quick)
+    r["machine"] = machine()
+    print(dump(r))
+    if a.json:
+        with open(a.json, "w") as f:
+            f.write(dump(r))
+    return r

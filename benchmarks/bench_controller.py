@@ -13,14 +13,13 @@ Run standalone: ``python benchmarks/bench_controller.py [--quick] [--json FILE]`
 """
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _common import PAPER, dump, interleaved, machine, ratio  # noqa: E402
+from _common import PAPER, interleaved, ratio, standalone  # noqa: E402
 
 SCENARIO = "fig8-pidac-si-vertical"
 
@@ -107,16 +106,7 @@ def measure(quick: bool = False) -> dict:
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--json")
-    a = ap.parse_args(argv)
-    r = measure(a.quick)
-    r["machine"] = machine()
-    print(dump(r))
-    if a.json:
-        with open(a.json, "w") as f:
-            f.write(dump(r))
+    standalone(lambda quick: measure(quick), __doc__, argv)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .arm import FRICTION_CODES, ArmParams
+from .arm import FRICTION_CODES
 from .controller import FAULT_BITS, ControllerParams, IdentParams, describe_flags
 from .differentiator import ESDSParams
 from .encoder import EncoderParams

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from pidac import studies
-from pidac.arm import ArmParams, bias, forward_dynamics, inertia
+from pidac.arm import ArmParams, bias, forward_dynamics
 from pidac.controller import (C_PROJ, S_TAU, W_ACC, W_QM, W_TAUID, W_VEL, ControllerParams,
                               IdentParams, _identify, _project)
 from pidac.identification import inertia_is_pd
