@@ -19,7 +19,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 from ._jit import njit
 
@@ -63,6 +62,7 @@ class LowPassParams:
         """(b, a) of the discrete filter."""
         if math.isinf(self.cutoff_hz):
             return np.array([1.0, 0.0]), np.array([1.0, 0.0])
+        from scipy import signal      # imported when needed: it costs ~0.7 s at start-up
         b, a = signal.butter(1, self.cutoff_hz, btype="low", fs=1.0 / self.dt)
         return b / a[0], a / a[0]
 
@@ -139,6 +139,7 @@ def _svf_matrices(cutoff_hz: float, dt: float):
     A[0, 1] = A[1, 2] = A[2, 3] = 1.0
     A[3] = [-w**4, -4 * w**3, -6 * w**2, -4 * w]
     B = np.array([[0.0], [0.0], [0.0], [w**4]])
+    from scipy import signal
     Ad, Bd, *_ = signal.cont2discrete((A, B, np.eye(4), np.zeros((4, 1))), dt, method="zoh")
     return np.ascontiguousarray(Ad), np.ascontiguousarray(Bd[:, 0])
 

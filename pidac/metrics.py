@@ -4,7 +4,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import signal
 
 __all__ = ["rms_window", "hf_rms", "dominant_frequency", "rms_norm"]
 
@@ -31,6 +30,7 @@ def hf_rms(res, t0: float, t1: float = math.inf, f_cut: float = 3.0) -> np.ndarr
     if res.diverged or res.t.size < 64:
         return np.full(2, np.nan)
     dt = float(res.t[1] - res.t[0])
+    from scipy import signal
     sos = signal.butter(4, f_cut, btype="high", fs=1.0 / dt, output="sos")
     hp = signal.sosfiltfilt(sos, res.error, axis=0)
     m = (res.t >= t0 - 1e-12) & (res.t < t1 - 1e-12)
@@ -45,6 +45,7 @@ def dominant_frequency(res, t0: float, t1: float = math.inf, f_min: float = 1.0,
     if res.diverged or np.count_nonzero(m) < 256:
         return math.nan
     dt = float(res.t[1] - res.t[0])
+    from scipy import signal
     f, p = signal.welch(res.error[m, joint], fs=1.0 / dt, nperseg=min(1024, np.count_nonzero(m)))
     k = f >= f_min
     return float(f[k][np.argmax(p[k])])
