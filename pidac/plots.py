@@ -87,17 +87,16 @@ def plot_estimates(res, path):
 
 
 def plot_overlay(results, labels, path, joint=1, title=""):
-    """Error of one joint for several runs on one axis (controller comparison)."""
-    fig, ax = plt.subplots(figsize=(7, 3))
-    for r, lab in zip(results, labels):
-        ax.plot(r.t, r.error[:, joint] * 1e3, lw=0.7, label=lab)
-    if results and results[0].t_change is not None:
-        ax.axvline(results[0].t_change, color="0.5", ls="--", lw=0.8)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(f"error joint {joint + 1} [mrad]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(title, fontsize=10)
+    """Error of one joint for several runs, one panel each with its own scale (as Figs. 9-11)."""
+    fig, axes = plt.subplots(len(results), 1, figsize=(7, 2.2 * len(results)), sharex=True, squeeze=False)
+    for ax, r, lab in zip(axes[:, 0], results, labels):
+        ax.plot(r.t, r.error[:, joint] * 1e3, lw=0.7)
+        _mark_change(ax, r)
+        ax.set_ylabel(f"joint {joint + 1} [mrad]")
+        ax.set_title(lab, fontsize=9, loc="left")
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

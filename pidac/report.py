@@ -264,7 +264,7 @@ def _section_experiment(tmp, t_end, progress):
         write_run(r, tmp / n)
         res.append(r)
     from .plots import plot_overlay
-    plot_overlay(res, [r.meta["controller"] for r in res], tmp / "experiment-joint2.png", joint=1,
+    plot_overlay(res, [f"{r.scenario} ({r.meta['controller']})" for r in res], tmp / "experiment-joint2.png", joint=1,
                  title="MuJoCo arm, vertical plane, joint 2 (Figs. 9-11)")
     tc = res[0].t_change
     rows = []
