@@ -46,6 +46,7 @@ def _cache_dir() -> str:
         try:
             os.makedirs(path, exist_ok=True)
             if os.access(path, os.W_OK):
+                os.utime(path)                          # in use: not pruned by another version
                 for old in Path(root).glob("src-*"):   # other versions, unused for a day
                     if old.name != name and time.time() - old.stat().st_mtime > 86400:
                         shutil.rmtree(old, ignore_errors=True)

@@ -56,6 +56,7 @@ PROJECTIONS = {"clamp": 1, "consistent": 2}
 FAULT_BITS = {
     "nonfinite_input": 1, "glitch": 2, "mhat_not_pd": 4, "saturated": 8,
     "nonfinite_output": 16, "covariance_reset": 32, "dropped_sample": 64, "resync": 128,
+    "identifier_restart": 256,
 }
 
 
@@ -68,15 +69,17 @@ def describe_flags(flags: int) -> list[str]:
  C_BLANK, C_PRESET, C_PROJ, C_JMIN, C_MARGIN, C_EXC, C_FF, C_GLITCH, C_RESYNC, C_FALLBACK,
  C_LAM, C_TRMAX, C_RES, C_FLOOR, C_COLS, C_REFR, C_FFAT, C_RSCOPE, C_TIPDIR) = range(30)
 C_QLIM = C_TIPDIR + 9                  # cfg[C_TIPDIR:C_TIPDIR+9]: ∂σ/∂m_p of the model
-C_NCFG = C_QLIM + 1
+C_P0, C_S0NOM = C_QLIM + 1, C_QLIM + 2  # for restarting the identifier after a non-finite update
+C_NCFG = C_QLIM + 3
 
 # misc state indices
 (S_TAU, S_V, S_D) = (0, 2, 4)          # mem block [0:6] for dac_compose
-S_QPREV, S_INIT, S_TRESET, S_DETCNT, S_NGLITCH, S_NUPD, S_NRESET, S_FLAGS, S_FF, S_NMS = (
-    6, 8, 9, 10, 11, 12, 13, 14, 15, 17)
+S_QPREV, S_INIT, S_TRESET, S_DETCNT, S_NGLITCH, S_NUPD, S_NRESET, S_FLAGS, S_FF, S_CAND, S_NMS = (
+    6, 8, 9, 10, 11, 12, 13, 14, 15, 17, 19)   # S_CAND: the last rejected reading (2)
 
 # workspace rows (each of length 2)
-W_QM, W_VEL, W_ACC, W_E, W_DE, W_U, W_TAU, W_IOLD, W_TAUID, W_SVFU0, W_SVFU1, W_FF, W_NW = range(13)
+(W_QM, W_VEL, W_ACC, W_E, W_DE, W_U, W_TAU, W_IOLD, W_TAUID, W_SVFU0, W_SVFU1, W_FF,
+ W_SAVE_Z, W_SAVE_V, W_SAVE_D, W_NW) = range(16)   # W_SAVE_*: undo on a non-finite torque
 
 
 @dataclass(frozen=True)
@@ -124,6 +127,9 @@ class IdentParams:
         for name in ("p0", "p_reset", "svf_cutoff_hz", "trace_max", "jmin"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"identification {name} must be > 0, got {getattr(self, name)}")
+        for name in ("p0", "p_reset"):      # inf·I puts NaN off the diagonal
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"identification {name} must be finite, got {getattr(self, name)}")
         if not (0 < self.forgetting <= 1):
             raise ValueError(f"identification forgetting must be in (0, 1], got {self.forgetting}")
         for name in ("warmup", "detect_threshold", "blanking", "refractory", "excitation"):
@@ -174,6 +180,13 @@ class ControllerParams:
             raise ValueError(f"mass_scale must be finite and >= 0, got {self.mass_scale}")
         if not self.glitch_threshold > 0:
             raise ValueError(f"glitch_threshold must be > 0, got {self.glitch_threshold}")
+        if not (math.isfinite(self.angle_limit) and self.angle_limit > 0):
+            raise ValueError(f"angle_limit must be finite and > 0, got {self.angle_limit}")
+        if int(self.glitch_resync) != self.glitch_resync or self.glitch_resync < 1:
+            raise ValueError(f"glitch_resync must be an integer >= 1, got {self.glitch_resync}")
+        if self.torque_limit is not None and not all(
+                isinstance(v, (int, float)) and v > 0 and not math.isnan(v) for v in self.torque_limit):
+            raise ValueError(f"torque_limit must be > 0 on each joint, got {self.torque_limit}")
         if (self.mass_matrix == "estimate" or self.feedforward != "none") and not self.ident.enabled:
             raise ValueError(f"mass_matrix={self.mass_matrix!r} / feedforward={self.feedforward!r} "
                              "need identification enabled")
@@ -206,6 +219,8 @@ class ControllerParams:
         cfg[C_GLITCH] = self.glitch_threshold
         cfg[C_RESYNC] = self.glitch_resync
         cfg[C_QLIM] = self.angle_limit
+        cfg[C_P0] = idp.p0
+        cfg[C_S0NOM] = float(idp.sigma0 == "nominal")
         cfg[C_FALLBACK] = FALLBACKS[self.mhat_fallback]
         cfg[C_LAM] = idp.forgetting
         cfg[C_TRMAX] = idp.trace_max
@@ -247,7 +262,11 @@ def _mass(cfg, J_nom, arm_model, J_true, arm_true, sigma, sig_tmp, M):
     elif src == 1:
         for i in range(9):
             sig_tmp[i] = sigma[i]
-        if not inertia_is_pd(sig_tmp):
+        if not (math.isfinite(sig_tmp[0]) and math.isfinite(sig_tmp[1]) and math.isfinite(sig_tmp[2])):
+            flags |= 4
+            for i in range(9):
+                sig_tmp[i] = J_nom[i]
+        elif not inertia_is_pd(sig_tmp):
             flags |= 4
             fb = int(cfg[C_FALLBACK])
             if fb == 1:
@@ -325,7 +344,7 @@ def _project(sigma, P, cfg):
 
 
 @njit
-def _identify(cfg, Ad, Bd, arm_model, sigma, P, W, svf_z, ms, Lam, wk, t):
+def _identify(cfg, Ad, Bd, J_nom, arm_model, sigma, P, W, svf_z, ms, Lam, wk, t, learn=True):
     """Step 5: build Λ and the identified torque, update the RLS; returns fault bits.
 
     ``svf_z`` rows (one filter F, eight channels): θ1, θ2, τ1, τ2, cos θ1, cos(θ1+θ2),
@@ -370,7 +389,7 @@ def _identify(cfg, Ad, Bd, arm_model, sigma, P, W, svf_z, ms, Lam, wk, t):
         amax = max(abs(svf_z[0, 2]), abs(svf_z[1, 2]))
         for j in range(2):
             tau_id[j] = svf_z[2 + j, 0] - arm_model[j] * svf_z[j, 2]
-    if t < cfg[C_WARM] or (cfg[C_EXC] > 0.0 and amax < cfg[C_EXC]):
+    if not learn or t < cfg[C_WARM] or (cfg[C_EXC] > 0.0 and amax < cfg[C_EXC]):
         return flags
     det = cfg[C_DET] != 0.0
     since = t - ms[S_TRESET]
@@ -378,6 +397,15 @@ def _identify(cfg, Ad, Bd, arm_model, sigma, P, W, svf_z, ms, Lam, wk, t):
         return flags                     # blanking after a detected jump: no update
     e2 = rls_update(cfg[C_LAM], cfg[C_TRMAX], sigma, P, Lam, tau_id, W)
     ms[S_NUPD] += 1.0
+    finite = math.isfinite(e2)
+    for i in range(9):
+        finite = finite and math.isfinite(sigma[i]) and math.isfinite(P[i, i])
+    if not finite:       # overflow (e.g. forgetting without excitation): restart at σ0, P0
+        for i in range(9):
+            sigma[i] = J_nom[i] if cfg[C_S0NOM] != 0.0 else 0.0
+            for k in range(9):
+                P[i, k] = cfg[C_P0] if i == k else 0.0
+        return flags | 256
     if det:
         if math.sqrt(e2) > cfg[C_DETTHR]:
             ms[S_DETCNT] += 1.0
@@ -422,28 +450,38 @@ def controller_step(cp, cs, q_sensor, t, ref, J_true, arm_true, tau_out):
     esv_x, esa_x, I, lpf_z, sigma, P, W, svf_z, ms, Lam, M, wk, sig_tmp = cs
     flags = 0
     qm = wk[W_QM]
-    quantize_into(q_sensor, cfg[C_RES], cfg[C_FLOOR] != 0.0, qm)
-    # 2. input check
+    # 2. input check, on the raw reading first (floor(NaN) or an overflowing q/res is garbage)
     bad = 0
-    if not (math.isfinite(q_sensor[0]) and math.isfinite(q_sensor[1])):  # before quantizing: floor(NaN) is garbage
+    thr = cfg[C_GLITCH]
+    if not (math.isfinite(q_sensor[0]) and math.isfinite(q_sensor[1])):
         bad = 1
-    elif abs(qm[0]) > cfg[C_QLIM] or abs(qm[1]) > cfg[C_QLIM]:
+        ms[S_NGLITCH] = 0.0
+    elif abs(q_sensor[0]) > cfg[C_QLIM] or abs(q_sensor[1]) > cfg[C_QLIM]:
         bad = 2                   # outside the arm's range: a sensor fault, however long it lasts
-    elif ms[S_INIT] != 0.0 and (abs(qm[0] - ms[S_QPREV]) > cfg[C_GLITCH]
-                                or abs(qm[1] - ms[S_QPREV + 1]) > cfg[C_GLITCH]):
-        ms[S_NGLITCH] += 1.0
-        if ms[S_NGLITCH] >= cfg[C_RESYNC]:
-            ms[S_INIT] = 0.0      # persistent jump: accept the new level, restart the ESDS there
-            flags |= 128
-        else:
-            bad = 2
+        ms[S_NGLITCH] = 0.0
+    else:
+        quantize_into(q_sensor, cfg[C_RES], cfg[C_FLOOR] != 0.0, qm)
+        if ms[S_INIT] != 0.0 and (abs(qm[0] - ms[S_QPREV]) > thr or abs(qm[1] - ms[S_QPREV + 1]) > thr):
+            # a jump: count it towards a re-sync only while the jumped readings agree with
+            # each other (a new level), not for scattered spikes
+            if ms[S_NGLITCH] > 0.0 and abs(qm[0] - ms[S_CAND]) <= thr and abs(qm[1] - ms[S_CAND + 1]) <= thr:
+                ms[S_NGLITCH] += 1.0
+            else:
+                ms[S_NGLITCH] = 1.0
+            ms[S_CAND], ms[S_CAND + 1] = qm[0], qm[1]
+            if ms[S_NGLITCH] >= cfg[C_RESYNC]:
+                ms[S_INIT] = 0.0  # persistent jump: accept the new level, restart the ESDS there
+                flags |= 128
+            else:
+                bad = 2
     if bad != 0:
         tau_out[0] = ms[S_TAU]
         tau_out[1] = ms[S_TAU + 1]
         ms[S_FLAGS] = float(int(ms[S_FLAGS]) | bad)
         return bad
     ms[S_NGLITCH] = 0.0
-    if ms[S_INIT] == 0.0:
+    just_started = ms[S_INIT] == 0.0
+    if just_started:
         wk[W_E, 0] = 0.0
         wk[W_E, 1] = 0.0
         esds_reset(esv_x, qm, wk[W_E])
@@ -464,7 +502,9 @@ def controller_step(cp, cs, q_sensor, t, ref, J_true, arm_true, tau_out):
         de[j] = ref[1, j] - vel[j]
     # 5. identification
     if cfg[C_ID] != 0.0:
-        flags |= _identify(cfg, Ad, Bd, arm_model, sigma, P, W, svf_z, ms, Lam, wk, t)
+        # on the first sample (and after a re-sync) τ(k-1) was never applied: filter, don't learn
+        flags |= _identify(cfg, Ad, Bd, J_nom, arm_model, sigma, P, W, svf_z, ms, Lam, wk, t,
+                           not just_started)
     # 7. PID (+ feedforward from σ̂)
     u = wk[W_U]
     iold = wk[W_IOLD]
@@ -478,6 +518,10 @@ def controller_step(cp, cs, q_sensor, t, ref, J_true, arm_true, tau_out):
         else:
             _feedforward(ff, sigma, ref[0, 0], ref[0, 1], ref, ffv)
     tau = wk[W_TAU]
+    for j in range(2):
+        wk[W_SAVE_Z, j] = lpf_z[j]
+        wk[W_SAVE_V, j] = ms[S_V + j]
+        wk[W_SAVE_D, j] = ms[S_D + j]
     if cfg[C_KIND] == 0.0:
         if ff > 0:
             u[0] += ffv[0]
@@ -503,14 +547,18 @@ def controller_step(cp, cs, q_sensor, t, ref, J_true, arm_true, tau_out):
         if ff > 0:
             tau[0] += ffv[0]
             tau[1] += ffv[1]
-    if ff > 0:
-        ms[S_FF], ms[S_FF + 1] = ffv[0], ffv[1]
-    # 9. safety
+    # 9. safety: a non-finite torque is not applied, and leaves no trace in the blocks' memory
     if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
         tau[0] = ms[S_TAU]
         tau[1] = ms[S_TAU + 1]
         I[0], I[1] = iold[0], iold[1]
+        for j in range(2):
+            lpf_z[j] = wk[W_SAVE_Z, j]
+            ms[S_V + j] = wk[W_SAVE_V, j]
+            ms[S_D + j] = wk[W_SAVE_D, j]
         flags |= 16
+    elif ff > 0:
+        ms[S_FF], ms[S_FF + 1] = ffv[0], ffv[1]
     for j in range(2):
         if tau[j] > tlim[j] or tau[j] < -tlim[j]:
             tau[j] = tlim[j] if tau[j] > 0.0 else -tlim[j]
@@ -592,6 +640,7 @@ class Controller:
     def reset(self) -> None:
         for v, a in zip(self.cs, self.params.fresh_state()):
             v[...] = a
+        self.flags = 0
 
     def set_truth(self, J_true, armature_true) -> None:
         """What the oracle mass-matrix options see (the plant's true J and armature)."""
@@ -612,7 +661,13 @@ class Controller:
                 and q_sensor.flags.c_contiguous and ref.flags.c_contiguous):
             q_sensor = np.ascontiguousarray(np.broadcast_to(np.asarray(q_sensor, float), (2,)))
             ref = np.ascontiguousarray(np.broadcast_to(np.asarray(ref, float), (3, 2)))
-        buf = self._tau if out is None else out
+        if out is None:
+            buf = self._tau
+        elif (type(out) is np.ndarray and out.dtype is _F8 and out.shape == (2,)
+              and out.flags.c_contiguous and out.flags.writeable):
+            buf = out
+        else:
+            raise ValueError("out must be a writeable, C-contiguous float64 array of shape (2,)")
         self.flags = int(self._fn(self._pb, self._sb, self._lp, self._ls, q_sensor, float(t), ref,
                                   self._Jt, self._at, buf))
         return buf.copy() if out is None else out

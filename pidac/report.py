@@ -239,7 +239,8 @@ def _section_friction(t_end, progress):
         r = simulate(sc.with_(simulation={"friction": fr, "friction_eps": eps, "substeps": nsub}), t_end=t_end)
         if ref is None:
             ref = r
-        d = np.max(np.abs(r.theta - ref.theta[: len(r.theta)])) if not r.diverged else math.nan
+        m = min(len(r.theta), len(ref.theta))
+        d = math.nan if (r.diverged or ref.diverged) else np.max(np.abs(r.theta[:m] - ref.theta[:m]))
         rows.append(f"| {fr} | {eps:g} | {nsub} | {_status(r)} | {_mrad(rms_window(r))} | {d * 1e3:.3f} |")
     md = ["## 5. Coulomb friction treatment", "",
           "sign(θ̇) is discontinuous. The plant uses tanh(θ̇/ε), ε = 1e-3 rad/s, by default; the table "

@@ -8,7 +8,7 @@ Per sample k (t = k·T):
 4. log, then the plant advances over [t_k, t_k+1] (sample-time jitter stretches the interval)
 5. divergence: a non-finite state or |θ| past ``bound`` stops the run and is reported
 
-Steps 1-3 are :func:`sample_io`, shared by the compiled native loop (:func:`run_native`) and
+Steps 2-3 are :func:`sample_io`, shared by the compiled native loop (:func:`run_native`) and
 the Python loop that drives any other plant (:func:`run_plant`, e.g. MuJoCo).
 """
 from __future__ import annotations
@@ -34,7 +34,8 @@ FAULT_FIELDS = ("noise_std", "spike_prob", "spike_mag", "freeze_t0", "freeze_t1"
 def sample_io(k, t, x, cp, cs, rp, fp, rnd, J_true, arm_true, ref, qs, hold, tau):
     """Steps 2-3 for sample k: writes the torque to apply into ``tau``; returns fault bits.
 
-    x: plant state [θ, θ̇]; hold (3, 2) rows = [last command, command before it, frozen θ].
+    x: plant state [θ, θ̇]; hold (3, 2) rows = [last command, unused, last sensor reading]
+    (the caller seeds row 2 with the initial angle, so an encoder frozen from t = 0 reads it).
     rnd (n, 7): seeded columns [spike, spike sign 1, spike sign 2, drop, noise 1, noise 2,
     jitter]: uniforms on [0, 1) except the noise (standard normal); 0 rows when no fault is on.
     """
@@ -62,7 +63,6 @@ def sample_io(k, t, x, cp, cs, rp, fp, rnd, J_true, arm_true, ref, qs, hold, tau
         tau[0], tau[1] = hold[0, 0], hold[0, 1]        # one-sample actuator delay
     else:
         tau[0], tau[1] = cmd0, cmd1
-    hold[1, 0], hold[1, 1] = hold[0, 0], hold[0, 1]
     hold[0, 0], hold[0, 1] = cmd0, cmd1
     return flags
 
@@ -79,6 +79,7 @@ def run_native(cp, cs, rp, fp, rnd, ev_t, ev_J, arm, lim, fmode, eps, dt, nsub, 
     qs = np.zeros(2)
     tau = np.zeros(2)
     hold = np.zeros((3, 2))
+    hold[2, 0], hold[2, 1] = x[0], x[1]
     sigma = cs[4]
     J = ev_J[0]
     ie = 0
@@ -122,6 +123,7 @@ def run_plant(plant, cp, cs, rp, fp, rnd, events, n, dt, bound, stride, logs):
     tau = np.zeros(2)
     hold = np.zeros((3, 2))
     x = np.zeros(4)
+    hold[2] = plant.q
     sigma = cs[4]
     J = plant.arm.base_params()
     arm = plant.arm.armature()

@@ -134,6 +134,9 @@ def _fault_pack(sc: Scenario, n: int):
     fp = np.array([f.noise_std, f.spike_prob, f.spike_mag, f.freeze_start, f.freeze_end,
                    f.drop_prob, f.jitter, float(f.delay)])
     if f.any_random():
+        if n * 7 * 8 > 2e9:
+            raise ScenarioError(f"faults: {n} samples of seeded fault data would need {n * 56 / 1e9:.1f} GB; "
+                                "shorten simulation.t_end")
         rng = np.random.default_rng([sc.simulation.seed, 1])
         rnd = rng.random((n, 7))
         rnd[:, 4:6] = rng.standard_normal((n, 2))
@@ -210,8 +213,8 @@ def simulate(scenario: Scenario | str, *, t_end: float | None = None, plant: str
     return SimResult(
         scenario=sc.name, t=buf.t[:m], theta=buf.q[:m], theta_d=buf.qd[:m], tau=buf.tau[:m],
         flags=buf.flags[:m], sigma_hat=sig,
-        sigma_true=arms[-1].base_params() if t_ch is not None else arms[0].base_params(),
-        sigma_true_before=arms[0].base_params(),
+        sigma_true=arms[sum(1 for p in sc.payload if p.t < n * s.dt - 1e-12)].base_params(),
+        sigma_true_before=arms[sum(1 for p in sc.payload if p.t <= 1e-12)].base_params(),
         diverged=bool(div), t_diverged=(done - 1) * s.dt if div else None, t_change=t_ch,
         meta={"controller": _controller_label(sc), "plane": sc.arm.plane, "variant": sc.variant,
               "plant": s.plant, "figure": sc.figure, "dt": s.dt, "scenario_obj": sc,

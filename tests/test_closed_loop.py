@@ -173,3 +173,20 @@ def test_controller_class_replays_the_compiled_loop_bit_for_bit():
     np.testing.assert_array_equal(c.sigma, res.sigma_hat[-1])
     c.reset()
     assert np.all(c.sigma == 0) and np.all(c.P == 100.0 * np.eye(9))
+
+
+def test_sigma_true_is_the_arm_at_the_end_with_several_events():
+    sc = load_scenario("fig7-pidac-vertical").with_(payload=[{"t": 2.0, "mp": 0.25}, {"t": 20.0, "mp": 0.5}])
+    r = pidac.simulate(sc, t_end=5.0)
+    np.testing.assert_allclose(r.sigma_true, sc.arm.replace(mp=0.25).base_params())
+    sc0 = load_scenario("fig7-pidac-vertical").with_(payload=[{"t": 0.0, "mp": 0.3}])
+    r0 = pidac.simulate(sc0, t_end=0.5)
+    np.testing.assert_allclose(r0.sigma_true_before, sc0.arm.replace(mp=0.3).base_params())
+
+
+def test_encoder_frozen_from_the_start_reads_the_initial_angle():
+    sc = load_scenario("fig5-pid-horizontal").with_(simulation={"initial_angle": [0.3, -0.2]},
+                                                   faults={"freeze_start": 0.0, "freeze_end": 0.02})
+    r = pidac.simulate(sc, t_end=0.04)
+    # had the frozen encoder read 0/0, the thaw at 0.02 s would be a 0.3 rad jump: a glitch
+    assert not (r.flags & 2).any()

@@ -43,7 +43,7 @@ def _kernel(ident: IdentParams, model=ARM.replace(rotor_inertia=(0.0, 0.0))):
         wk[W_VEL, :] = dq
         wk[W_ACC, :] = ddq
         ms[S_TAU:S_TAU + 2] = tau_prev
-        return _identify(cfg, Ad, Bd, arm_model, sigma, P, W, svf_z, ms, Lam, wk, t)
+        return _identify(cfg, Ad, Bd, _Jn, arm_model, sigma, P, W, svf_z, ms, Lam, wk, t)
 
     return step, SimpleNamespace(cfg=cfg, sigma=sigma, P=P, Lam=Lam, wk=wk, ms=ms, svf_z=svf_z)
 

@@ -356,3 +356,61 @@ def test_persistent_absurd_reading_never_reaches_the_torque():
         t = (k + i) * DT
         tau = c.step([1e3, 0.0], t, _ref(t))
         assert np.all(np.abs(tau) < 100.0) and c.flags & GLITCH, (i, tau, c.flags)
+
+
+def test_identifier_overflow_restarts_instead_of_freezing_the_torque():
+    """At rest with forgetting and no trace bound, P grows as λ^-k until it overflows; the
+    identifier restarts at σ0, P0 (flag identifier_restart) and the loop keeps computing torques."""
+    cp = ControllerParams(kind="pidac", mass_matrix="estimate",
+                          ident=IdentParams(enabled=True, forgetting=0.95))
+    c = Controller(cp)
+    ref = np.zeros((3, 2))
+    q = np.zeros(2)
+    restart_at, nonfinite = None, 0
+    for k in range(16000):                      # 32 s: 0.95^-k overflows near k = 13800
+        c.step(q, k * DT, ref)
+        if c.flags & FAULT_BITS["identifier_restart"] and restart_at is None:
+            restart_at = k
+        nonfinite += bool(c.flags & FAULT_BITS["nonfinite_output"])
+    assert restart_at is not None and 10000 < restart_at < 16000
+    assert nonfinite <= 1
+    assert np.all(np.isfinite(c.sigma)) and np.all(np.isfinite(c.P))
+    assert np.all(np.isfinite(c.cs[3]))         # the LPF state was not poisoned
+
+
+def test_scattered_spikes_never_resync():
+    """Five jumps in a row that disagree with each other are spikes, not a new level."""
+    c = _controller()
+    k = _warm(c)
+    for i, spike in enumerate([0.5, -0.5, 0.6, -0.4, 0.7, -0.6, 0.5]):
+        t = (k + 1 + i) * DT
+        c.step(_ref(t)[0] + [spike, 0.0], t, _ref(t))
+        assert c.flags & GLITCH and not c.flags & FAULT_BITS["resync"]
+
+
+def test_first_sample_does_not_learn_from_the_torque_never_applied():
+    cp = ControllerParams(kind="pidac", ident=IdentParams(enabled=True, sigma0="nominal"))
+    c = Controller(cp)
+    s0 = c.sigma
+    c.step(np.zeros(2), 0.0, np.zeros((3, 2)))
+    np.testing.assert_array_equal(c.sigma, s0)
+    c.step(np.zeros(2), DT, np.zeros((3, 2)))
+    assert not np.array_equal(c.sigma, s0)
+
+
+def test_out_buffer_is_checked():
+    c = _controller()
+    for bad in (np.zeros(1), np.zeros(4)[::2], np.zeros(2, np.float32), [0.0, 0.0]):
+        with pytest.raises(ValueError, match="out must be"):
+            c.step(np.zeros(2), 0.0, np.zeros((3, 2)), out=bad)
+
+
+def test_python_api_rejects_what_scenarios_reject():
+    with pytest.raises(ValueError, match="p0"):
+        IdentParams(p0=math.inf)
+    with pytest.raises(ValueError, match="torque_limit"):
+        ControllerParams(torque_limit=(1.0, -1.0))
+    with pytest.raises(ValueError, match="angle_limit"):
+        ControllerParams(angle_limit=math.nan)
+    with pytest.raises(ValueError, match="glitch_resync"):
+        ControllerParams(glitch_resync=0)
