@@ -74,8 +74,8 @@ C_NCFG = C_QLIM + 3
 
 # misc state indices
 (S_TAU, S_V, S_D) = (0, 2, 4)          # mem block [0:6] for dac_compose
-S_QPREV, S_INIT, S_TRESET, S_DETCNT, S_NGLITCH, S_NUPD, S_NRESET, S_FLAGS, S_FF, S_CAND, S_NMS = (
-    6, 8, 9, 10, 11, 12, 13, 14, 15, 17, 19)   # S_CAND: the last rejected reading (2)
+S_QPREV, S_INIT, S_TRESET, S_DETCNT, S_NGLITCH, S_NUPD, S_NRESET, S_FF, S_CAND, S_NMS = (
+    6, 8, 9, 10, 11, 12, 13, 14, 16, 18)   # S_CAND: the last rejected reading (2)
 
 # workspace rows (each of length 2)
 (W_QM, W_VEL, W_ACC, W_E, W_DE, W_U, W_TAU, W_IOLD, W_TAUID, W_SVFU0, W_SVFU1, W_FF,
@@ -477,7 +477,6 @@ def controller_step(cp, cs, q_sensor, t, ref, J_true, arm_true, tau_out):
     if bad != 0:
         tau_out[0] = ms[S_TAU]
         tau_out[1] = ms[S_TAU + 1]
-        ms[S_FLAGS] = float(int(ms[S_FLAGS]) | bad)
         return bad
     ms[S_NGLITCH] = 0.0
     just_started = ms[S_INIT] == 0.0
@@ -568,7 +567,6 @@ def controller_step(cp, cs, q_sensor, t, ref, J_true, arm_true, tau_out):
     for j in range(2):
         ms[S_TAU + j] = tau[j]
         tau_out[j] = tau[j]
-    ms[S_FLAGS] = float(int(ms[S_FLAGS]) | flags)
     return flags
 
 
