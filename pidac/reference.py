@@ -64,10 +64,12 @@ def reference_into(rp, t, out):
     else:
         om = 2.0 * math.pi / P
         tt = t - t_id
+        sn = math.sin(om * tt)         # the same sine on both joints: evaluate it once
+        cs = math.cos(om * tt)
         for j in range(2):
-            out[0, j] = A * math.sin(om * tt)
-            out[1, j] = A * om * math.cos(om * tt)
-            out[2, j] = -A * om * om * math.sin(om * tt)
+            out[0, j] = A * sn
+            out[1, j] = A * om * cs
+            out[2, j] = -A * om * om * sn
 
 
 def default_multisine(amplitude: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
