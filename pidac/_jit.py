@@ -61,9 +61,12 @@ numba.config.CACHE_DIR = CACHE_DIR
 
 
 def njit(fn=None, **kw):
-    """``numba.njit`` with ``cache=True`` and ``fastmath=False`` (bit-reproducible)."""
+    """``numba.njit`` with ``cache=True``, ``fastmath=False`` (bit-reproducible) and NumPy's error
+    model (x/0 gives inf/NaN as in IEEE arithmetic, which the callers check, instead of a branch
+    per division that raises)."""
     kw.setdefault("cache", bool(CACHE_DIR))
     kw.setdefault("fastmath", False)
+    kw.setdefault("error_model", "numpy")   # IEEE results for x/0, no per-division branch
     if fn is None:
         return lambda f: numba.njit(f, **kw)
     return numba.njit(fn, **kw)
