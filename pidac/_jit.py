@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numba
 
-__all__ = ["njit", "JIT_DISABLED", "CACHE_DIR"]
+__all__ = ["njit", "JIT_DISABLED", "CACHE_DIR", "compiled_entry"]
 
 JIT_DISABLED = bool(numba.config.DISABLE_JIT)
 
@@ -70,3 +70,16 @@ def njit(fn=None, **kw):
     if fn is None:
         return lambda f: numba.njit(f, **kw)
     return numba.njit(fn, **kw)
+
+
+def compiled_entry(kernel, args):
+    """The compiled function of ``kernel`` for these arguments' types, without the dispatcher's
+    per-call type resolution (compiled or loaded from numba's cache once); the plain function
+    when JIT is disabled. For thin classes that call one kernel many times from Python."""
+    get = getattr(kernel, "get_overload", None)
+    if get is None:
+        return kernel
+    sig = tuple(numba.typeof(a) for a in args)
+    if sig not in kernel.overloads:
+        kernel.compile(sig)
+    return get(sig)

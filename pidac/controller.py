@@ -32,7 +32,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ._jit import njit
+from ._jit import compiled_entry, njit
 from .arm import ArmParams, inertia_into, regressor_into, sgn
 from .dac import LPF_POSITION_CODES, MEMORY_CODES, dac_compose
 from .differentiator import PAPER_STAGE1, PAPER_STAGE2, ESDSParams, esds_reset, esds_step
@@ -623,17 +623,9 @@ class Controller:
         self._Jt = params.model.base_params()
         self._at = np.asarray(params.model_rotor_inertia, float)
         self.flags = 0
-        get = getattr(controller_step_flat, "get_overload", None)
-        if get is None:                       # NUMBA_DISABLE_JIT: the plain function
-            self._fn = controller_step_flat
-        else:
-            import numba
-            args = (self._pb, self._sb, self._lp, self._ls, np.zeros(2), 0.0, np.zeros((3, 2)),
-                    self._Jt, self._at, self._tau)
-            sig = tuple(numba.typeof(a) for a in args)
-            if sig not in controller_step_flat.overloads:
-                controller_step_flat.compile(sig)
-            self._fn = get(sig)
+        self._fn = compiled_entry(controller_step_flat, (
+            self._pb, self._sb, self._lp, self._ls, np.zeros(2), 0.0, np.zeros((3, 2)),
+            self._Jt, self._at, self._tau))
 
     def reset(self) -> None:
         for v, a in zip(self.cs, self.params.fresh_state()):

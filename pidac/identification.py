@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import njit
+from ._jit import compiled_entry, njit
 
 __all__ = ["RLS", "RLSParams", "rls_update", "rls_update_packed", "batch_least_squares",
            "offline_least_squares", "project_inertia", "inertia_is_pd"]
@@ -195,20 +195,6 @@ _F8 = np.dtype(np.float64)
 _ND = np.ndarray
 
 
-def _compiled_entry(kernel, args):
-    """The compiled function of ``kernel`` for these arguments' types, without the dispatcher's
-    per-call type resolution (compiled or loaded from numba's cache once); the plain function
-    when JIT is disabled."""
-    get = getattr(kernel, "get_overload", None)
-    if get is None:
-        return kernel
-    import numba
-    sig = tuple(numba.typeof(a) for a in args)
-    if sig not in kernel.overloads:
-        kernel.compile(sig)
-    return get(sig)
-
-
 class RLS:
     """Recursive least squares over an (m, n) regressor (Eq. 10-11); thin class over :func:`rls_update`.
 
@@ -271,7 +257,7 @@ class RLS:
         if self._shape is None or self._shape[0] != m:
             self._layout(m, self._sigma.copy(), self._P.copy())
         self._shape = Lam.shape
-        self._fn = _compiled_entry(rls_update_packed, (self._state, Lam, tau))
+        self._fn = compiled_entry(rls_update_packed, (self._state, Lam, tau))
 
     def update(self, Lambda, tau) -> np.ndarray:
         """One update with regressor Λ (m, n) and output τ (m,); returns σ (a view, updated in place)."""
