@@ -109,6 +109,14 @@ class ArmParams(BaseModel):
     def armature(self) -> np.ndarray:
         return np.asarray(self.rotor_inertia, dtype=float)
 
+    def lambda_min(self) -> float:
+        """Smallest eigenvalue of M(θ) + diag(Ia) over θ2 [kg m²] (closed form per θ2, 1° grid)."""
+        J = self.base_params()
+        Ia = self.armature()
+        c2 = np.cos(np.linspace(0.0, np.pi, 181))     # M depends on θ2 through cos θ2 only
+        a, b, d = J[0] + J[1] + J[2] * c2 + Ia[0], J[1] + 0.5 * J[2] * c2, J[1] + Ia[1]
+        return float(np.min(0.5 * (a + d) - np.sqrt(0.25 * (a - d) ** 2 + b * b)))
+
 
 # ----------------------------------------------------------------------------- kernels
 # Scalar kernels: plain floats in, results written into caller-owned arrays (no allocation).

@@ -116,9 +116,4 @@ def min_friction_eps(arm: ArmParams, h: float) -> float:
     least λ_min(M + Ia); RK4 is stable on that mode for h·C_c/(ε·λ_min) below 2.78. The margin
     2.5 keeps clear of the edge.
     """
-    J = arm.base_params()
-    Ia = arm.armature()
-    c2 = np.cos(np.linspace(0.0, np.pi, 181))
-    a, b, d = J[0] + J[1] + J[2] * c2 + Ia[0], J[1] + 0.5 * J[2] * c2, J[1] + Ia[1]
-    lam = np.min(0.5 * (a + d) - np.sqrt(0.25 * (a - d) ** 2 + b * b))   # λ_min of [[a, b], [b, d]]
-    return h * max(arm.cc1, arm.cc2) / (2.5 * lam)
+    return h * max(arm.cc1, arm.cc2) / (2.5 * arm.lambda_min())

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .arm import ArmParams, inertia
+from .arm import ArmParams
 from .metrics import hf_rms, rms_norm, rms_window
 from .output import atomic_dir, to_json, write_run
 from .scenario import load_scenario
@@ -194,29 +194,23 @@ def _section_readings(t_end, progress):
     return "\n".join(md)
 
 
-def _lambda_min(arm: ArmParams) -> float:
-    J = arm.base_params()
-    Ia = np.diag(arm.armature())
-    return min(np.linalg.eigvalsh(inertia(J, [0.0, q2]) + Ia).min() for q2 in np.linspace(-np.pi, np.pi, 721))
-
-
 def _section_deviation(t_end, progress):
     """Why the printed numbers fail and which smallest deviation works."""
     progress("deviation sweep")
     T, kd = 2e-3, 1.5
-    lam0 = _lambda_min(ArmParams.paper())
+    lam0 = ArmParams.paper().lambda_min()
     rows = []
     for n in ("fig6-pid-vertical", "fig7-pidac-vertical"):
         sc = load_scenario(n)
         for Ia in (0.0, 1e-4, 2e-4, 3e-4, 5e-4):
             arm = sc.arm.replace(rotor_inertia=(Ia, Ia))
             r = simulate(sc.with_(arm={"rotor_inertia": [Ia, Ia]}), t_end=t_end)
-            rows.append(f"| {r.meta['controller']} | 1.5 | {Ia:g} | {T * kd / _lambda_min(arm):.2f} | "
+            rows.append(f"| {r.meta['controller']} | 1.5 | {Ia:g} | {T * kd / arm.lambda_min():.2f} | "
                         f"{_status(r)} | {_mrad(rms_window(r))} |")
         for k in (1.4, 1.3, 1.2, 1.0):
             arm = sc.arm.replace(rotor_inertia=(0.0, 0.0))
             r = simulate(sc.with_(arm={"rotor_inertia": [0.0, 0.0]}, controller={"kd": [k, k]}), t_end=t_end)
-            rows.append(f"| {r.meta['controller']} | {k} | 0 | {T * k / _lambda_min(arm):.2f} | "
+            rows.append(f"| {r.meta['controller']} | {k} | 0 | {T * k / arm.lambda_min():.2f} | "
                         f"{_status(r)} | {_mrad(rms_window(r))} |")
     md = ["## 4. The printed numbers, and the smallest deviation that works", "",
           f"With Table 1 (m_p = 0.1 kg), λ_min(M) over θ2 is {lam0:.3e} kg m², so T·Kd/λ_min = "

@@ -193,3 +193,10 @@ def test_armparams_frozen_and_replace_validates():
 def test_J_shape_checked():
     with pytest.raises(ValueError):
         inertia(np.zeros(8), (0.0, 0.0))
+
+
+def test_lambda_min_matches_eigvalsh_over_theta2():
+    for arm in (ArmParams.paper(), ArmParams.paper(mp=0.25, rotor_inertia=(5e-4, 2e-4))):
+        J, Ia = arm.base_params(), np.diag(arm.armature())
+        ref = min(np.linalg.eigvalsh(inertia(J, [0.0, q2]) + Ia)[0] for q2 in np.linspace(-np.pi, np.pi, 721))
+        assert arm.lambda_min() == pytest.approx(ref, rel=1e-9)
