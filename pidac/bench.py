@@ -20,10 +20,11 @@ from __future__ import annotations
 import importlib
 import json
 import math
-import os
 import sys
 import time
 from pathlib import Path
+
+from .output import check_json_path, write_json_atomic
 
 __all__ = ["run_bench", "benchmarks_dir", "format_table"]
 
@@ -163,10 +164,7 @@ def format_table(rows: list[dict], r: dict | None = None) -> str:
 def run_bench(json_path: str | None = None, quick: bool = False, only: tuple | None = None) -> dict:
     """Run the benchmarks, print the table, optionally write everything as JSON; returns it."""
     from . import __version__
-    if json_path:
-        parent = Path(json_path).resolve().parent
-        if not parent.is_dir():
-            raise OSError(f"--json: folder {parent} does not exist")
+    p = check_json_path(json_path)
     names = [m for m in MODULES if only is None or m in only]
     if quick:
         names = [m for m in names if m != "bench_compile"]
@@ -185,10 +183,7 @@ def run_bench(json_path: str | None = None, quick: bool = False, only: tuple | N
     print(table)
     doc = {"pidac": __version__, "quick": quick, "machine": m, "rows": rows, "results": results,
            "seconds": took}
-    if json_path:
-        p = Path(json_path)
-        tmp = p.with_name(p.name + ".tmp")
-        tmp.write_text(json.dumps(doc, indent=2, default=float))
-        os.replace(tmp, p)
+    if p is not None:
+        write_json_atomic(p, json.dumps(doc, indent=2, default=float))
         print(f"wrote {p}")
     return doc

@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_run", "atomic_dir", "OutputError", "check_writable", "to_json"]
+__all__ = ["write_run", "atomic_dir", "OutputError", "check_writable", "to_json", "check_json_path",
+           "write_json_atomic"]
 
 
 MANIFEST = ".pidac-files"
@@ -103,6 +104,33 @@ def atomic_dir(out: str | Path):
             for d in created:          # innermost first
                 with contextlib.suppress(OSError):
                     d.rmdir()
+
+
+def check_json_path(json_path) -> Path | None:
+    """Fail early, with one line, if ``--json FILE`` cannot be written (None passes)."""
+    if json_path is None:
+        return None
+    p = Path(json_path)
+    if p.is_dir():
+        raise OutputError(f"--json {p}: is a folder")
+    parent = p.parent
+    if not parent.is_dir():
+        raise OutputError(f"--json {p}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"--json {p}: folder {parent} is not writable")
+    return p
+
+
+def write_json_atomic(p: Path, text: str) -> None:
+    """Write ``text`` to ``p`` through a temporary file in the same folder, then rename."""
+    fd, tmp = tempfile.mkstemp(prefix=".pidac-tmp-", suffix=".json", dir=p.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, p)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
 
 
 def to_json(obj) -> str:

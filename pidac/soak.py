@@ -29,8 +29,6 @@ and the first quarter's end.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -42,6 +40,7 @@ from .arm import FRICTION_CODES
 from .plant import clip_torque, rk4_advance
 from .runner import sample_io
 from .scenario import Scenario, ScenarioError, load_scenario
+from .output import check_json_path, to_json, write_json_atomic
 from .simulate import build_run
 
 __all__ = ["soak", "SoakResult", "run_checked"]
@@ -316,32 +315,6 @@ def run_checked(scenario: Scenario | str = SOAK_SCENARIO, *, t_end: float, chunk
     return res
 
 
-def _check_json_path(json_path) -> Path | None:
-    if json_path is None:
-        return None
-    from .output import OutputError
-    p = Path(json_path)
-    if p.is_dir():
-        raise OutputError(f"--json {p}: is a folder")
-    parent = p.parent
-    if not parent.is_dir():
-        raise OutputError(f"--json {p}: folder {parent} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputError(f"--json {p}: folder {parent} is not writable")
-    return p
-
-
-def _write_json_atomic(p: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".pidac-tmp-", suffix=".json", dir=p.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, p)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def soak(hours: float = 1.0, json_path: str | Path | None = None, *,
          scenario: Scenario | str = SOAK_SCENARIO, chunk: float = 5.0, error_bound: float = 0.1,
          growth_factor: float = 2.0, settle: float = 15.0) -> SoakResult:
@@ -351,10 +324,9 @@ def soak(hours: float = 1.0, json_path: str | Path | None = None, *,
     """
     if not (isinstance(hours, (int, float)) and math.isfinite(hours) and 0 < hours <= 24):
         raise ValueError(f"hours must be in (0, 24], got {hours!r}")
-    p = _check_json_path(json_path)
+    p = check_json_path(json_path)
     res = run_checked(scenario, t_end=hours * 3600.0, chunk=chunk, error_bound=error_bound,
                       growth_factor=growth_factor, settle=settle)
     if p is not None:
-        from .output import to_json
-        _write_json_atomic(p, to_json(res.to_dict()) + "\n")
+        write_json_atomic(p, to_json(res.to_dict()) + "\n")
     return res
