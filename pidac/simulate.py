@@ -56,8 +56,6 @@ def controller_params(sc: Scenario) -> ControllerParams:
         projection_mode=i.projection_mode, jmin=i.jmin, margin=i.margin,
         excitation=i.excitation)
     e1, e2 = _esds(c, 1, dt), _esds(c, 2, dt)
-    if not c.lpf_cutoff_hz < 0.5 / dt:
-        raise ScenarioError(f"controller.lpf_cutoff_hz: must be below the Nyquist frequency {0.5 / dt:g} Hz")
     return ControllerParams(
         kind=c.kind, dt=dt, model=model, model_rotor_inertia=arm_model,
         pid=PIDParams(kp=c.kp, ki=c.ki, kd=c.kd, dt=dt, integral=c.integral,
@@ -191,8 +189,6 @@ def simulate(scenario: Scenario | str, *, t_end: float | None = None, plant: str
     buf = LoopBuffers(n, s.log_stride, cparams.ident.enabled)
     ev_t = np.array([p.t for p in sc.payload], dtype=float)
     if s.plant == "native":
-        if s.friction == "frictionloss":
-            raise ScenarioError("simulation.friction = 'frictionloss' needs the MuJoCo plant")
         ev_J = np.array([a.base_params() for a in arms])
         lim = np.full(2, np.inf) if sc.arm.torque_limit is None else np.asarray(sc.arm.torque_limit, float)
         done, div = run_native(cp, cs, rp, fp, rnd, ev_t, ev_J, sc.arm.armature(), lim,
@@ -200,8 +196,6 @@ def simulate(scenario: Scenario | str, *, t_end: float | None = None, plant: str
                                s.bound, s.log_stride, *buf.as_tuple())
     else:
         from .mujoco_plant import MujocoPlant
-        if sc.faults.jitter > 0:
-            raise ScenarioError("faults.jitter is only supported on the native plant")
         pl = MujocoPlant(sc.arm, dt=s.dt, substeps=s.substeps, friction=s.friction,
                          friction_eps=s.friction_eps, integrator=s.mujoco_integrator)
         pl.reset(x[:2], x[2:])
