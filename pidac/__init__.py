@@ -13,15 +13,19 @@ Blocks: :mod:`pidac.arm` (model, regressor), :mod:`pidac.differentiator` (ESDS),
 """
 __version__ = "0.1.0"
 
-from .arm import ArmParams, bias, inertia, regressor  # noqa: E402
-from .scenario import Scenario, ScenarioError, builtin_names, load_scenario  # noqa: E402
-from .simulate import SimResult, simulate  # noqa: E402
+from .models.paper_arm import ArmParams, bias, inertia, regressor  # noqa: E402
+from .sim.scenario import Scenario, ScenarioError, builtin_names, load_scenario  # noqa: E402
+from .sim.simulate import SimResult, simulate  # noqa: E402
+from .control.flags import Flag  # noqa: E402
+from .control.controller import Controller  # noqa: E402
+from . import plants  # noqa: E402
 
 __all__ = ["ArmParams", "inertia", "bias", "regressor", "Scenario", "ScenarioError", "load_scenario",
-           "builtin_names", "simulate", "SimResult", "simulate_many", "__version__"]
+           "builtin_names", "simulate", "SimResult", "simulate_many", "Controller", "Flag", "plants",
+           "__version__"]
 
 
 def simulate_many(scenarios, **kw):
     """Run many scenarios in a process pool (see :func:`pidac.batch.simulate_many`)."""
-    from .batch import simulate_many as _sm
+    from .sim.batch import simulate_many as _sm
     return _sm(scenarios, **kw)

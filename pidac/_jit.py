@@ -31,8 +31,8 @@ JIT_DISABLED = bool(numba.config.DISABLE_JIT)
 def _source_hash() -> str:
     h = hashlib.sha1()
     here = Path(__file__).parent
-    for f in sorted(here.glob("*.py")):
-        h.update(f.name.encode())
+    for f in sorted(here.rglob("*.py")):
+        h.update(str(f.relative_to(here)).encode())
         h.update(f.read_bytes())
     return h.hexdigest()[:16]
 

@@ -101,7 +101,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _cmd_scenarios(a) -> int:
-    from .scenario import builtin_names, builtin_text, load_scenario
+    from .sim.scenario import builtin_names, builtin_text, load_scenario
     if a.show:
         sys.stdout.write(builtin_text(a.show))
         return 0
@@ -111,8 +111,8 @@ def _cmd_scenarios(a) -> int:
 
 
 def _cmd_run(a) -> int:
-    from .output import check_writable, write_run
-    from .simulate import simulate
+    from .sim.output import check_writable, write_run
+    from .sim.simulate import simulate
     check_writable(a.out)
     res = simulate(a.scenario, t_end=a.t_end, plant=a.plant, seed=a.seed)
     write_run(res, a.out, figures=not a.no_figures)
@@ -125,8 +125,8 @@ def _cmd_run(a) -> int:
 
 
 def _cmd_reproduce(a) -> int:
-    from .output import check_writable
-    from .report import reproduce
+    from .sim.output import check_writable
+    from .paper.report import reproduce
     check_writable(a.out)
     path = reproduce(out=a.out, t_end=a.t_end, seeds=a.seeds, mujoco=not a.no_mujoco)
     print(f"report: {path}")
@@ -134,8 +134,8 @@ def _cmd_reproduce(a) -> int:
 
 
 def _cmd_faults(a) -> int:
-    from .faults import fault_table
-    from .output import check_writable
+    from .paper.fault_table import fault_table
+    from .sim.output import check_writable
     check_writable(a.out)
     path = fault_table(out=a.out, t_end=a.t_end)
     print(f"fault table: {path}")
@@ -143,7 +143,7 @@ def _cmd_faults(a) -> int:
 
 
 def _cmd_soak(a) -> int:
-    from .soak import soak
+    from .paper.soak import soak
     r = soak(hours=a.hours, json_path=a.json)
     print(r.text())
     return 0 if r.ok else 1
@@ -158,8 +158,8 @@ def _cmd_bench(a) -> int:
 def main(argv=None) -> int:
     from pydantic import ValidationError
 
-    from .output import OutputError
-    from .scenario import ScenarioError, one_line
+    from .sim.output import OutputError
+    from .sim.scenario import ScenarioError, one_line
     try:
         a = _parser().parse_args(argv)
         return {"scenarios": _cmd_scenarios, "run": _cmd_run, "reproduce": _cmd_reproduce,

@@ -5,21 +5,10 @@ short and a longer run through run_native: the counts must not grow with the run
 """
 from __future__ import annotations
 
-import os
-import sys
-
-import pytest
-
-BENCH = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks")
+from pidac.bench import bench_alloc
 
 
-@pytest.mark.skipif(not os.path.isdir(BENCH), reason="needs the source tree's benchmarks/")
 def test_loop_allocates_nothing_per_sample():
-    sys.path.insert(0, BENCH)
-    try:
-        import bench_alloc
-    finally:
-        sys.path.remove(BENCH)
     c = bench_alloc.counts_in_child((20, 1500))
     short, long_ = c[20], c[1500]
     assert short["samples"] == 20 and long_["samples"] == 1500

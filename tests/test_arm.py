@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from pidac.arm import ArmParams, bias, energy, forward_dynamics, gravity_torque, inertia, regressor
+from pidac.models.paper_arm import ArmParams, bias, energy, forward_dynamics, gravity_torque, inertia, regressor
 from reference.naive import (eq4_h, eq4_J, eq4_M, physical_energy, physical_h, physical_M,
                              random_physical)
 

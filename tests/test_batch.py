@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import pidac
-from pidac.batch import _chunks, limit_blas_threads, simulate_many
-from pidac.scenario import ScenarioError, load_scenario
+from pidac.sim.batch import _chunks, limit_blas_threads, simulate_many
+from pidac.sim.scenario import ScenarioError, load_scenario
 
 T_END = 0.4
 

@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 
 import pidac
-from pidac.arm import ArmParams, forward_dynamics, inertia, regressor
-from pidac.dac import dac_compose
-from pidac.filters import LowPassParams
-from pidac.identification import RLS
-from pidac.scenario import load_scenario
-from pidac.simulate import controller_params
+from pidac.models.paper_arm import ArmParams, forward_dynamics, inertia, regressor
+from pidac.blocks.dac import dac_compose
+from pidac.blocks.filters import LowPassParams
+from pidac.blocks.rls import RLS
+from pidac.sim.scenario import load_scenario
+from pidac.sim.simulate import controller_params
 
 
 def _dac_iterate(lpf_pos, n=40, seed=0):
@@ -94,7 +94,7 @@ def test_identification_fed_true_states_recovers_J():
     arm = sc.arm
     J = arm.base_params()
     # the log holds θ at sample instants and τ held over the next sample; recompute θ̇ by the plant
-    plant = pidac.plant.NativePlant(arm, friction="sign")
+    plant = pidac.plants.native.NativePlant(arm, friction="sign")
     plant.reset(res.theta[0], (0.0, 0.0))
     rls = RLS(np.zeros(9), 1e6 * np.eye(9))   # weak prior: P0 = 100 I biases the tiny J4, J6 by ~1e-6
     for k in range(len(res.t) - 1):
@@ -142,8 +142,8 @@ def test_working_variants_are_stable_and_vertical_pid_is_worse():
 
 def test_too_stiff_friction_smoothing_is_refused_with_the_needed_value():
     """tanh(θ̇/ε) with ε below h·C_c/(2.5 λ_min) makes RK4 unstable near θ̇ = 0: a clear error."""
-    from pidac.plant import min_friction_eps
-    from pidac.scenario import ScenarioError
+    from pidac.plants.native import min_friction_eps
+    from pidac.sim.scenario import ScenarioError
     arm = ArmParams.paper()
     need = min_friction_eps(arm, 1e-4)
     lam = min(np.linalg.eigvalsh(inertia(arm.base_params(), [0.0, q2]))[0] for q2 in np.linspace(-4, 4, 801))
@@ -156,9 +156,9 @@ def test_too_stiff_friction_smoothing_is_refused_with_the_needed_value():
 
 def test_controller_class_replays_the_compiled_loop_bit_for_bit():
     """Controller.step (flat buffers, Python entry) == the controller inside run_native."""
-    from pidac.controller import Controller
-    from pidac.reference import reference_into
-    from pidac.simulate import build_run
+    from pidac.control.controller import Controller
+    from pidac.blocks.reference import reference_into
+    from pidac.sim.simulate import build_run
     sc = load_scenario("fig8-pidac-si-vertical")
     res = pidac.simulate(sc, t_end=3.0)
     cparams, cp, cs, rp, *_ = build_run(sc, len(res.t))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import pidac
-from pidac.scenario import builtin_text
+from pidac.sim.scenario import builtin_text
 
 T_END = 1.0
 
@@ -82,7 +82,7 @@ def test_api_is_deterministic_in_process_and_across_log_strides(scenario_file):
 
 def test_soak_loop_reproduces_simulate_bit_for_bit(scenario_file):
     """The soak's checked loop is the same closed loop as run_native (faults included)."""
-    from pidac.soak import run_checked
+    from pidac.paper.soak import run_checked
     res = pidac.simulate(str(scenario_file), t_end=T_END)
     chk = run_checked(str(scenario_file), t_end=T_END, keep_state=True, chunk=0.3)
     assert chk.max_error == np.abs(res.error).max(axis=0).tolist()

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from pidac.encoder import PAPER_RESOLUTION, Encoder, EncoderParams, quantize_into
+from pidac.blocks.encoder import PAPER_RESOLUTION, Encoder, EncoderParams, quantize_into
 from reference.naive import quantize
 
 RES = 2 * math.pi / 4000

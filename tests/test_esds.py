@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from pidac.differentiator import (PAPER_STAGE1, PAPER_STAGE2, CascadeESDS, ESDS, ESDSParams,
+from pidac.blocks.esds import (PAPER_STAGE1, PAPER_STAGE2, CascadeESDS, ESDS, ESDSParams,
                                   esds_reset, esds_step)
 from reference.naive import esds_euler, esds_linear_matrices
 

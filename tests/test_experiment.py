@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import pidac
-from pidac.scenario import load_scenario
+from pidac.sim.scenario import load_scenario
 
 pytest.importorskip("mujoco")
 
@@ -44,6 +44,6 @@ def test_experiment_scenarios_run_on_mujoco_and_flag_saturation():
 
 
 def test_frictionloss_on_native_plant_is_a_clear_error():
-    from pidac.scenario import ScenarioError
+    from pidac.sim.scenario import ScenarioError
     with pytest.raises(ScenarioError, match="frictionloss"):
         pidac.simulate("fig10-exp-pidac", plant="native", t_end=0.1)

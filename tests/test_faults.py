@@ -9,11 +9,11 @@ import pytest
 
 import pidac
 from pidac.cli import main
-from pidac.controller import FAULT_BITS
-from pidac.faults import CONTROLLERS, FAULTS, TORQUE_LIMIT, fault_rows, fault_scenario, markdown_table
-from pidac.output import write_run
-from pidac.scenario import ScenarioError, load_scenario
-from pidac.simulate import _fault_pack
+from pidac.control.controller import FAULT_BITS
+from pidac.paper.fault_table import CONTROLLERS, FAULTS, TORQUE_LIMIT, fault_rows, fault_scenario, markdown_table
+from pidac.sim.output import write_run
+from pidac.sim.scenario import ScenarioError, load_scenario
+from pidac.sim.simulate import _fault_pack
 
 T_END = 2.0
 
@@ -131,7 +131,7 @@ def test_pidac_faults_command_writes_md_and_json_atomically(tmp_path, capsys):
 
 
 def test_fault_report_section_for_reproduce():
-    from pidac.faults import fault_report
+    from pidac.paper.fault_table import fault_report
     r = fault_report(t_end=0.5, seeds=1)
     assert r["markdown"].startswith("## Faults") and len(r["rows"]) == len(CONTROLLERS) * len(FAULTS)
     assert r["claims"] == []

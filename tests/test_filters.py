@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from pidac.filters import LowPass, LowPassParams, SVF, SVFParams, lpf_reset, lpf_step, svf_step
+from pidac.blocks.filters import LowPass, LowPassParams, SVF, SVFParams, lpf_reset, lpf_step, svf_step
 
 T = 2e-3
 

@@ -1,4 +1,4 @@
-"""The improved identification of issue 7 (pidac.controller's identification options, the
+"""The improved identification of issue 7 (pidac.control.controller's identification options, the
 studies' measures, the new scenarios) against independent truth.
 
 - fed exact states, the controller's own identification kernel recovers J1..J9;
@@ -16,15 +16,15 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from pidac import studies
-from pidac.arm import ArmParams, bias, forward_dynamics
-from pidac.controller import (C_PROJ, S_TAU, W_ACC, W_QM, W_TAUID, W_VEL, ControllerParams,
+from pidac.paper import studies
+from pidac.models.paper_arm import ArmParams, bias, forward_dynamics
+from pidac.control.controller import (C_PROJ, S_TAU, W_ACC, W_QM, W_TAUID, W_VEL, ControllerParams,
                               IdentParams, _identify, _project)
-from pidac.identification import inertia_is_pd
-from pidac.plant import NativePlant
-from pidac.reference import default_multisine, pack_reference, reference_into
-from pidac.scenario import ScenarioError, load_scenario
-from pidac.simulate import simulate
+from pidac.blocks.rls import inertia_is_pd
+from pidac.plants.native import NativePlant
+from pidac.blocks.reference import default_multisine, pack_reference, reference_into
+from pidac.sim.scenario import ScenarioError, load_scenario
+from pidac.sim.simulate import simulate
 
 DT = 2e-3
 ARM = ArmParams.paper(rotor_inertia=(5e-4, 5e-4))
@@ -144,7 +144,7 @@ def test_projection_restores_positive_definiteness(mode):
     rng = np.random.default_rng(3)
     cfg = np.zeros(64)
     cfg[C_PROJ] = {"clamp": 1.0, "consistent": 2.0}[mode]
-    from pidac.controller import C_JMIN, C_MARGIN
+    from pidac.control.controller import C_JMIN, C_MARGIN
     cfg[C_JMIN], cfg[C_MARGIN] = 1e-5, 0.05
     for _ in range(200):
         s = J_TRUE * rng.uniform(-2, 2, 9)
@@ -181,7 +181,7 @@ def test_change_detection_fires_once_at_the_change(name):
 def test_tip_mass_reset_direction_is_dsigma_dmp():
     cp = ControllerParams(model=ARM.replace(rotor_inertia=(0.0, 0.0)),
                           ident=IdentParams(enabled=True, reset_scope="tip-mass"))
-    from pidac.controller import C_TIPDIR
+    from pidac.control.controller import C_TIPDIR
     d = cp.pack()[0][0][C_TIPDIR:C_TIPDIR + 9]
     l1, l2, g = ARM.l1, ARM.l2, ARM.g
     np.testing.assert_allclose(d, [l1**2, l2**2, 2 * l1 * l2, 0, 0, 0, 0, l1 * g, l2 * g], rtol=1e-12, atol=1e-15)

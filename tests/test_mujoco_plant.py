@@ -15,10 +15,10 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
-from pidac.arm import ArmParams, bias, inertia  # noqa: E402
-from pidac.mujoco_plant import (MASS_FLOOR, MujocoPlant, arm_mjcf, mujoco_step_time,  # noqa: E402
+from pidac.models.paper_arm import ArmParams, bias, inertia  # noqa: E402
+from pidac.plants.mujoco import (MASS_FLOOR, MujocoPlant, arm_mjcf, mujoco_step_time,  # noqa: E402
                                 open_loop_torque)
-from pidac.plant import NativePlant  # noqa: E402
+from pidac.plants.native import NativePlant  # noqa: E402
 
 Q_HANG = (-0.5 * math.pi, 0.0)
 

@@ -22,13 +22,13 @@ ROOT = HERE.parent
 def kernel_outputs() -> dict:
     """Run every block kernel on fixed pseudo-random inputs; return the results by name."""
     from pidac import _jit
-    from pidac.arm import ArmParams, accel, bias_into, inertia_into, regressor_into
-    from pidac.differentiator import ESDSParams, esds_reset, esds_step
-    from pidac.encoder import quantize_into
-    from pidac.filters import LowPassParams, SVFParams, lpf_reset, lpf_step, svf_reset, svf_step
-    from pidac.identification import inertia_is_pd, project_inertia, rls_update
-    from pidac.pid import PIDParams, pid_step
-    from pidac.plant import clip_torque, rk4_advance
+    from pidac.models.paper_arm import ArmParams, accel, bias_into, inertia_into, regressor_into
+    from pidac.blocks.esds import ESDSParams, esds_reset, esds_step
+    from pidac.blocks.encoder import quantize_into
+    from pidac.blocks.filters import LowPassParams, SVFParams, lpf_reset, lpf_step, svf_reset, svf_step
+    from pidac.blocks.rls import inertia_is_pd, project_inertia, rls_update
+    from pidac.blocks.pid import PIDParams, pid_step
+    from pidac.plants.native import clip_torque, rk4_advance
 
     rng = np.random.default_rng(70)
     out = {"jit_disabled": np.array(_jit.JIT_DISABLED)}
@@ -134,8 +134,8 @@ def _nojit_env():
 
 
 def test_kernels_plain_python_equal_compiled(tmp_path):
-    from pidac.arm import regressor_into
-    from pidac.identification import rls_update
+    from pidac.models.paper_arm import regressor_into
+    from pidac.blocks.rls import rls_update
     assert hasattr(regressor_into, "py_func") and hasattr(rls_update, "py_func")  # compiled here
 
     dump = tmp_path / "nojit.npz"
@@ -160,8 +160,8 @@ def test_kernels_plain_python_equal_compiled(tmp_path):
 
 def test_sign_friction_plant_runs_in_plain_python():
     """sign(v) on NumPy scalars in plain Python (it once raised TypeError: numpy bool subtract)."""
-    code = ("from pidac.plant import NativePlant\nfrom pidac.arm import ArmParams\n"
-            "import numpy as np\nfrom pidac.arm import regressor_into\n"
+    code = ("from pidac.plants.native import NativePlant\nfrom pidac.models.paper_arm import ArmParams\n"
+            "import numpy as np\nfrom pidac.models.paper_arm import regressor_into\n"
             "p = NativePlant(ArmParams.paper(), friction='sign'); p.reset((0, 0), (1, -1)); p.step((0, 0))\n"
             "x = np.ones(6); regressor_into(*x, np.empty((2, 9)))\n")
     r = subprocess.run([sys.executable, "-c", code], env=_nojit_env(), cwd=ROOT, capture_output=True,

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from pidac.pid import PID, PIDParams, pid_step
+from pidac.blocks.pid import PID, PIDParams, pid_step
 from reference.naive import pid_naive
 
 T = 2e-3

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pidac.arm import ArmParams, accel, energy
-from pidac.plant import NativePlant, clip_torque, rk4_advance
+from pidac.models.paper_arm import ArmParams, accel, energy
+from pidac.plants.native import NativePlant, clip_torque, rk4_advance
 from reference.naive import physical_energy, physical_h, physical_M, random_physical, rk4
 
 T = 2e-3

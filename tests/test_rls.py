@@ -12,8 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pidac.arm import ArmParams, regressor
-from pidac.identification import (RLS, RLSParams, batch_least_squares, inertia_is_pd,
+from pidac.models.paper_arm import ArmParams, regressor
+from pidac.blocks.rls import (RLS, RLSParams, batch_least_squares, inertia_is_pd,
                                   offline_least_squares, project_inertia, rls_update)
 from reference.naive import normal_equations_ls, rls_eq10_11
 

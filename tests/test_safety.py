@@ -19,13 +19,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import pidac
-from pidac.arm import inertia
-from pidac.controller import FAULT_BITS, Controller, ControllerParams, IdentParams
-from pidac.identification import inertia_is_pd, project_inertia, rls_update
-from pidac.pid import PIDParams
-from pidac.scenario import load_scenario
-from pidac.simulate import controller_params
-from pidac.soak import run_checked
+from pidac.models.paper_arm import inertia
+from pidac.control.controller import FAULT_BITS, Controller, ControllerParams, IdentParams
+from pidac.blocks.rls import inertia_is_pd, project_inertia, rls_update
+from pidac.blocks.pid import PIDParams
+from pidac.sim.scenario import load_scenario
+from pidac.sim.simulate import controller_params
+from pidac.paper.soak import run_checked
 
 NONFINITE, GLITCH, MHAT, SAT, NONFINITE_OUT = (FAULT_BITS[k] for k in (
     "nonfinite_input", "glitch", "mhat_not_pd", "saturated", "nonfinite_output"))

@@ -6,8 +6,8 @@ import json
 import numpy as np
 
 from pidac.cli import main
-from pidac.scenario import load_scenario
-from pidac.soak import soak
+from pidac.sim.scenario import load_scenario
+from pidac.paper.soak import soak
 
 
 def test_short_soak_passes(tmp_path):

@@ -20,8 +20,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pidac.cli import main
-from pidac.output import OutputError, atomic_dir
-from pidac.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
+from pidac.sim.output import OutputError, atomic_dir
+from pidac.sim.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
 
 # (id, file content (str or bytes), substring the message must contain)
 BAD_FILES = [

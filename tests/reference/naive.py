@@ -223,7 +223,7 @@ def quantize(q, res, mode="round"):
 # ----------------------------------------------------------------------------- random arms
 
 def random_physical(rng, plane="vertical", rotor=False) -> dict:
-    """A random physically meaningful parameter set (keys as pidac.arm.ArmParams fields)."""
+    """A random physically meaningful parameter set (keys as pidac.models.paper_arm.ArmParams fields)."""
     l1, l2 = rng.uniform(0.05, 0.5, 2)
     d = dict(
         m1=rng.uniform(0.01, 2.0), m2=rng.uniform(0.01, 2.0), mj2=rng.uniform(0.0, 2.0),

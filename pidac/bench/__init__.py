@@ -1,0 +1,178 @@
+"""``pidac bench``: the timing figures beside the paper's numbers and the targets.
+
+The measurements are the modules ``pidac.bench.bench_*`` (each runnable on its own with
+``python -m pidac.bench.bench_rls``); this module runs them, one after the other, and prints one table:
+
+- ``bench_rls``:        RLS update from Python / in the compiled loop / plain NumPy; offline LS
+- ``bench_controller``: the whole PID-DAC+SI controller step from Python and in the loop
+- ``bench_loop``:       a 15 s paper scenario end to end, the loop alone, MuJoCo over the same arm
+- ``bench_alloc``:      allocations per sample inside the loop (counted)
+- ``bench_many``:       ``simulate_many`` over N runs and over the horizon
+- ``bench_compile``:    ``pidac run`` with an empty numba cache, then from the cache
+
+Every comparison is measured side by side in one run (interleaved repetitions) and reported
+as a ratio; the figures are medians after a warm-up. ``quick=True`` is a smoke run for CI:
+short horizons and few repetitions, no 1,000-run pool and no cold compile, so its figures are
+indicative only and the target column is not judged.
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from ..sim.output import check_json_path, write_json_atomic
+
+__all__ = ["run_bench", "format_table"]
+
+MODULES = ("bench_rls", "bench_controller", "bench_loop", "bench_alloc", "bench_many", "bench_compile")
+
+
+def _load(name: str):
+    """One benchmark module of this package (``pidac.bench.bench_*``)."""
+    return importlib.import_module(f"{__name__}.{name}")
+
+
+def _f(v, unit="", digits=3):
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "NO"
+    if isinstance(v, int):
+        return f"{v}{unit}"
+    a = abs(v)
+    s = f"{v:.{digits}g}" if a < 1e4 else f"{v:,.0f}"
+    return f"{s}{unit}"
+
+
+def _row(name, value, unit, target=None, ok=None, paper=None, ratio=None, note=""):
+    return {"figure": name, "value": value, "unit": unit, "target": target, "ok": ok,
+            "paper": paper, "ratio": ratio, "note": note}
+
+
+def _rows(r: dict, quick: bool) -> list[dict]:
+    rows = []
+
+    def judge(cond):
+        return None if quick else bool(cond)
+
+    if "bench_rls" in r:
+        b = r["bench_rls"]
+        rows += [
+            _row("RLS update, from Python (RLS.update)", b["rls_python_us"], "µs", "<= 1 µs",
+                 judge(b["rls_python_us"] <= 1.0), "76 µs", f"paper/this {b['ratio_paper_over_python']:.0f}x"),
+            _row("RLS update, inside the compiled loop", b["rls_loop_us"], "µs", "<= 0.3 µs",
+                 judge(b["rls_loop_us"] <= 0.3), "76 µs", f"paper/this {b['ratio_paper_over_loop']:.0f}x"),
+            _row("RLS update, plain NumPy (same run)", b["rls_numpy_us"], "µs", None, None, None,
+                 f"NumPy/API {b['ratio_numpy_over_python']:.1f}x, NumPy/loop {b['ratio_numpy_over_loop']:.0f}x"),
+            _row("offline LS, 500 samples (lstsq 1000x9)", b["offline_ls_500_us"], "µs", None, None,
+                 "1.2 ms", f"offline/RLS {b['ratio_offline_over_rls_loop']:.0f}x (paper 16x)"),
+        ]
+    if "bench_controller" in r:
+        b = r["bench_controller"]
+        rows += [
+            _row("controller step, Controller.step (copy)", b["step_python_us"], "µs", "<= 3 µs",
+                 judge(b["step_python_us"] <= 3.0), "fits 2 ms", f"{b['budget_fraction_python'] * 100:.2f} % of T"),
+            _row("controller step, Controller.step(out=)", b["step_stepper_us"], "µs", "<= 3 µs",
+                 judge(b["step_stepper_us"] <= 3.0), "fits 2 ms",
+                 f"copy/out= {b['ratio_python_over_stepper']:.2f}x"),
+            _row("controller step, inside the loop (+ref)", b["step_loop_us"], "µs", "<= 1 µs",
+                 judge(b["step_loop_us"] <= 1.0), "fits 2 ms", f"{b['budget_fraction_loop'] * 100:.3f} % of T"),
+        ]
+    if "bench_loop" in r:
+        b = r["bench_loop"]
+        h = b["t_end_s"]
+        lab = f"{h:g} s PID-DAC+SI run"
+        full = h == 15.0
+        rows += [
+            _row(f"{lab}, simulate() wall", b["simulate_ms"], "ms", "<= 30 ms (15 s)",
+                 judge(full and b["simulate_ms"] <= 30.0), None,
+                 f"{b['realtime_factor_simulate']:.0f}x real time"),
+            _row("  same, OpenBLAS limited to 1 thread", b["simulate_blas1_ms"], "ms", "<= 30 ms (15 s)",
+                 judge(full and b["simulate_blas1_ms"] <= 30.0), None,
+                 f"{b['realtime_factor_simulate_blas1']:.0f}x real time"),
+            _row("  the compiled loop alone", b["loop_ms"], "ms", None, None, None,
+                 f"{b['realtime_factor_loop']:.0f}x real time, {b['loop_per_sample_us']:.2f} µs/sample"),
+            _row("MuJoCo, same arm/horizon/0.1 ms, RK4", b["mujoco_rk4_ms"], "ms", ">= 10x pidac",
+                 judge(b["ratio_mujoco_rk4_over_simulate"] >= 10.0), None,
+                 f"MuJoCo/simulate {b['ratio_mujoco_rk4_over_simulate']:.1f}x, /loop {b['ratio_mujoco_rk4_over_loop']:.1f}x"),
+            _row("MuJoCo, same, Euler", b["mujoco_euler_ms"], "ms", None, None, None,
+                 f"MuJoCo/simulate {b['ratio_mujoco_euler_over_simulate']:.1f}x"),
+            _row("tanh shortcut exact on this libm", b["tanh_shortcut_exact"], "", "yes",
+                 bool(b["tanh_shortcut_exact"]), None, ""),
+        ]
+    if "bench_alloc" in r:
+        b = r["bench_alloc"]
+        rows.append(_row("allocations, 7,500 minus 100 samples", b["nrt_alloc_long_minus_short"], "",
+                         "0", b["nrt_alloc_long_minus_short"] == 0
+                         and b["tracemalloc_peak_long_minus_short_bytes"] == 0, None,
+                         f"NRT {b['nrt_alloc_per_call_long']} per call; tracemalloc "
+                         f"{b['tracemalloc_peak_long_minus_short_bytes']} B"))
+    if "bench_compile" in r:
+        b = r["bench_compile"]
+        rows += [
+            _row("pidac run after install (compiles)", b["first_run_s"], "s", "<= 20 s",
+                 judge(b["first_run_s"] <= 20.0), None, f"compile ≈ {b['compile_s_estimate']:.1f} s"),
+            _row("pidac run, from numba's cache", b["cached_run_s"], "s", None, None, None,
+                 f"{b['cached_run_no_figures_s']:.2f} s without figures"),
+        ]
+    if "bench_many" in r:
+        b = r["bench_many"]
+        big = b["n_scaling"][-1]
+        rows.append(_row(f"simulate_many, {big['n']} runs x {big['t_end_s']:g} s, {b['workers']} workers",
+                         big["wall_s"], "s", "1000 runs <= 60 s",
+                         judge(big["n"] >= 1000 and big["wall_s"] <= 60.0), None,
+                         f"{big['ms_per_run']:.1f} ms/run, pool/serial {b['pool_speedup']:.2f}x "
+                         f"(2 processes: {b['hardware_scaling']['throughput_scaling']:.2f}x)"))
+    return rows
+
+
+def format_table(rows: list[dict], r: dict | None = None) -> str:
+    head = ("figure", "median", "target", "met", "paper", "ratio / note")
+    lines = [[row["figure"], _f(row["value"], " " + row["unit"] if row["unit"] else ""),
+              row["target"] or "", "" if row["ok"] is None else ("yes" if row["ok"] else "NO"),
+              row["paper"] or "", row["ratio"] or row["note"]] for row in rows]
+    w = [max(len(head[i]), *(len(x[i]) for x in lines)) if lines else len(head[i]) for i in range(5)]
+    fmt = "  ".join(f"{{:{n}}}" for n in w) + "  {}"
+    out = [fmt.format(*head), fmt.format(*("-" * n for n in w), "-" * 12)]
+    out += [fmt.format(*x) for x in lines]
+    if r and "bench_many" in r:
+        b = r["bench_many"]
+        out.append("")
+        out.append("simulate_many scaling (wall s; ms per run):")
+        out.append("  N:       " + "   ".join(f"{x['n']}: {x['wall_s']:.2f} s; {x['ms_per_run']:.1f}"
+                                            for x in b["n_scaling"]))
+        out.append("  horizon: " + "   ".join(f"{x['t_end_s']:g} s: {x['wall_s']:.2f} s; {x['ms_per_run']:.1f}"
+                                            for x in b["horizon_scaling"]))
+    return "\n".join(out)
+
+
+def run_bench(json_path: str | None = None, quick: bool = False, only: tuple | None = None) -> dict:
+    """Run the benchmarks, print the table, optionally write everything as JSON; returns it."""
+    from .. import __version__
+    p = check_json_path(json_path)
+    names = [m for m in MODULES if only is None or m in only]
+    if quick:
+        names = [m for m in names if m != "bench_compile"]
+    _common = _load("_common")
+    results, took = {}, {}
+    for name in names:
+        print(f"pidac bench: {name} ...", file=sys.stderr, flush=True)
+        t0 = time.perf_counter()
+        results[name] = _load(name).measure(quick=quick)
+        took[name] = time.perf_counter() - t0
+    rows = _rows(results, quick)
+    table = format_table(rows, results)
+    m = _common.machine()
+    print(f"pidac {__version__} bench{' (quick: indicative only)' if quick else ''}: "
+          f"{m['cores']} cores, load {m['load_1min']:.2f}, numba {m['numba']}, Python {m['python']}")
+    print(table)
+    doc = {"pidac": __version__, "quick": quick, "machine": m, "rows": rows, "results": results,
+           "seconds": took}
+    if p is not None:
+        write_json_atomic(p, json.dumps(doc, indent=2, default=float))
+        print(f"wrote {p}")
+    return doc

@@ -1,0 +1,302 @@
+"""Online identification of J1..J9: recursive least squares (paper Eq. 10-11) and its batch twin.
+
+RLS with forgetting factor λ (λ = 1 is the paper), for a regressor Λ (m × n), output τ (m):
+
+    S   = λ·I + Λ P Λᵀ
+    K   = P Λᵀ S⁻¹                        (= P_N Λᵀ, so Eq. 10 is σ_N = σ_{N-1} - K (Λ σ_{N-1} - τ))
+    P_N = (P - K Λ P) / λ                  (Eq. 11 for λ = 1)
+    σ_N = σ_{N-1} - K (Λ σ_{N-1} - τ)      (Eq. 10)
+
+P is symmetrized after every update (½(P + Pᵀ)) so rounding cannot make it indefinite; an
+optional bound on trace(P) rescales P when forgetting with poor excitation would blow it up.
+After N updates σ_N is exactly the minimizer of
+
+    Σ_i λ^{N-i} ‖Λ_i σ - τ_i‖² + λ^N (σ - σ0)ᵀ P0⁻¹ (σ - σ0)
+
+(:func:`batch_least_squares`), which the tests check.
+
+:func:`project_inertia` keeps M̂(θ) positive definite for every θ2: with c = cos θ2,
+det M = J1·J2 - J3²c²/4, so M ≻ 0 ∀θ2 ⇔ J1 > 0, J2 > 0, J3² < 4·J1·J2.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._jit import compiled_entry, njit
+
+__all__ = ["RLS", "RLSParams", "rls_update", "rls_update_packed", "batch_least_squares",
+           "offline_least_squares", "project_inertia", "inertia_is_pd"]
+
+
+@njit
+def rls_update(lam, trace_max, sigma, P, Lam, tau, W):
+    """One RLS update (Eq. 10-11) in place on sigma (n,), P (n, n).
+
+    W is the (2n + m + 1, m) workspace: rows [0, n) PΛᵀ, [n, 2n) K, [2n, 2n+m) chol(S),
+    row 2n+m the a-priori error Λσ - τ. Returns ‖Λσ_{N-1} - τ‖².
+
+    The arithmetic is :func:`_rls_core`; for the arm's regressor (m = 2 outputs, n = 9
+    parameters) it is compiled with those sizes as constants, so the compiler unrolls the
+    short loops over the outputs (about 1.5x faster, the same operations in the same order:
+    bit-identical to the general path).
+    """
+    m, n = Lam.shape
+    if m == 2 and n == 9:
+        return _rls_core(lam, trace_max, sigma, P, Lam, tau, W, 2, 9)
+    return _rls_core(lam, trace_max, sigma, P, Lam, tau, W, m, n)
+
+
+@njit(inline="always")
+def _rls_core(lam, trace_max, sigma, P, Lam, tau, W, m, n):
+    """The body of :func:`rls_update` for an (m, n) regressor (m, n passed in, see there)."""
+    PL = W[0:n]
+    K = W[n:2 * n]
+    L = W[2 * n:2 * n + m]
+    err = W[2 * n + m]
+    # PΛᵀ
+    for i in range(n):
+        for a in range(m):
+            acc = 0.0
+            for k in range(n):
+                acc += P[i, k] * Lam[a, k]
+            PL[i, a] = acc
+    # S = λI + Λ P Λᵀ, Cholesky factor in place (lower)
+    for a in range(m):
+        for b in range(a + 1):
+            acc = lam if a == b else 0.0
+            for k in range(n):
+                acc += Lam[a, k] * PL[k, b]
+            L[a, b] = acc
+    for a in range(m):
+        for b in range(a + 1):
+            acc = L[a, b]
+            for k in range(b):
+                acc -= L[a, k] * L[b, k]
+            if a == b:
+                L[a, a] = math.sqrt(acc)
+            else:
+                L[a, b] = acc / L[b, b]
+    # K = PΛᵀ S⁻¹: solve S Kᵢᵀ = (PΛᵀ)ᵢᵀ row by row
+    for i in range(n):
+        for a in range(m):
+            acc = PL[i, a]
+            for k in range(a):
+                acc -= L[a, k] * K[i, k]
+            K[i, a] = acc / L[a, a]
+        for a in range(m - 1, -1, -1):
+            acc = K[i, a]
+            for k in range(a + 1, m):
+                acc -= L[k, a] * K[i, k]
+            K[i, a] = acc / L[a, a]
+    # a-priori error and σ update (Eq. 10)
+    e2 = 0.0
+    for a in range(m):
+        acc = -tau[a]
+        for k in range(n):
+            acc += Lam[a, k] * sigma[k]
+        err[a] = acc
+        e2 += acc * acc
+    for i in range(n):
+        acc = 0.0
+        for a in range(m):
+            acc += K[i, a] * err[a]
+        sigma[i] -= acc
+    # P ← (P - K (PΛᵀ)ᵀ)/λ, symmetrized (Eq. 11)
+    inv = 1.0 / lam
+    tr = 0.0
+    for i in range(n):
+        for j in range(i + 1):
+            acc = 0.0
+            for a in range(m):
+                acc += 0.5 * (K[i, a] * PL[j, a] + K[j, a] * PL[i, a])
+            v = 0.5 * (P[i, j] + P[j, i]) - acc
+            v *= inv
+            P[i, j] = v
+            P[j, i] = v
+        tr += P[i, i]
+    if tr > trace_max:
+        s = trace_max / tr
+        for i in range(n):
+            for j in range(n):
+                P[i, j] *= s
+    return e2
+
+
+@njit
+def project_inertia(sigma, jmin, margin):
+    """Project J1, J2, J3 (σ[0:3]) so M̂ ≻ 0 for all θ2; friction and gravity terms untouched.
+
+    J1, J2 ← max(J, jmin);  |J3| ← min(|J3|, 2·sqrt((1 - margin)·J1·J2)). Returns True if changed.
+    """
+    changed = False
+    if sigma[0] < jmin:
+        sigma[0] = jmin
+        changed = True
+    if sigma[1] < jmin:
+        sigma[1] = jmin
+        changed = True
+    b = 2.0 * math.sqrt((1.0 - margin) * sigma[0] * sigma[1])
+    # margin = 0 puts |J3| on the boundary J3² = 4·J1·J2 (M̂ singular at θ2 = 0) and rounding
+    # can land it outside: shrink by a few ulps until strictly inside, so M̂ ≻ 0 as promised.
+    while b > 0.0 and b * b >= 4.0 * sigma[0] * sigma[1]:
+        b *= 1.0 - 2.0 ** -52
+    if sigma[2] > b:
+        sigma[2] = b
+        changed = True
+    elif sigma[2] < -b:
+        sigma[2] = -b
+        changed = True
+    return changed
+
+
+@njit
+def inertia_is_pd(sigma):
+    """True if M̂(θ) built from σ is positive definite for every θ2."""
+    return sigma[0] > 0.0 and sigma[1] > 0.0 and sigma[2] * sigma[2] < 4.0 * sigma[0] * sigma[1]
+
+
+@dataclass(frozen=True)
+class RLSParams:
+    """RLS settings: forgetting λ ∈ (0, 1] (paper: 1) and an upper bound on trace(P) (paper: none)."""
+    forgetting: float = 1.0
+    trace_max: float = math.inf
+
+    def __post_init__(self):
+        if not (0.0 < self.forgetting <= 1.0):
+            raise ValueError(f"RLS forgetting must be in (0, 1], got {self.forgetting}")
+        if not self.trace_max > 0:
+            raise ValueError(f"RLS trace_max must be > 0, got {self.trace_max}")
+
+
+@njit
+def rls_update_packed(state, Lam, tau):
+    """:func:`rls_update` on one packed buffer: state = [λ, trace_max, σ (n), P (n·n), W].
+
+    W is the ((2n + m + 1), m) workspace, row-major. The same arithmetic as :func:`rls_update`
+    (it is called), with three array arguments to unbox instead of five: the fast path of
+    :meth:`RLS.update`. A buffer of the wrong size raises instead of writing out of bounds.
+    """
+    m, n = Lam.shape
+    a = 2 + n
+    b = a + n * n
+    c = b + (2 * n + m + 1) * m
+    if state.shape[0] != c or tau.shape[0] != m:
+        raise ValueError("rls_update_packed: state or tau does not match the regressor's shape")
+    sigma = state[2:a]
+    P = state[a:b].reshape((n, n))
+    W = state[b:c].reshape((2 * n + m + 1, m))
+    return rls_update(state[0], state[1], sigma, P, Lam, tau, W)
+
+
+_F8 = np.dtype(np.float64)
+_ND = np.ndarray
+
+
+class RLS:
+    """Recursive least squares over an (m, n) regressor (Eq. 10-11); thin class over :func:`rls_update`.
+
+    ``RLS(sigma0, P0, forgetting=1.0)``; Table 2: σ0 = 0, P0 = 100·I.
+
+    σ, P and the workspace live in one buffer (see :func:`rls_update_packed`); ``sigma`` and
+    ``P`` are views of it, updated in place (assigning to them copies into the buffer). The
+    buffer is laid out for the number of outputs m of the first update; an update with another
+    m moves σ and P to a new buffer, so views taken before then stop following the estimates.
+    """
+
+    def __init__(self, sigma0, P0, forgetting: float = 1.0, *, trace_max: float = math.inf):
+        self.params = RLSParams(float(forgetting), float(trace_max))
+        sigma = np.array(sigma0, dtype=float)
+        if sigma.ndim != 1:
+            raise ValueError("RLS: P0 must be finite (n, n) or scalar and sigma0 finite (n,)")
+        n = sigma.shape[0]
+        P0 = np.asarray(P0, dtype=float)
+        P = P0 * np.eye(n) if P0.ndim == 0 else P0.copy()
+        if P.shape != (n, n) or not np.all(np.isfinite(P)) or not np.all(np.isfinite(sigma)):
+            raise ValueError("RLS: P0 must be finite (n, n) or scalar and sigma0 finite (n,)")
+        if not np.allclose(P, P.T) or np.linalg.eigvalsh(P).min() <= 0:
+            raise ValueError("RLS: P0 must be symmetric positive definite")
+        self._n = n
+        self._shape = None          # (m, n) the buffer is laid out for
+        self._fn = None
+        self._layout(0, sigma, P)
+
+    def _layout(self, m, sigma, P):
+        n = self._n
+        state = np.zeros(2 + n + n * n + (2 * n + m + 1) * m)
+        state[0] = self.params.forgetting
+        state[1] = self.params.trace_max
+        state[2:2 + n] = sigma
+        state[2 + n:2 + n + n * n] = P.ravel()
+        self._state = state
+        self._sigma = state[2:2 + n]
+        self._P = state[2 + n:2 + n + n * n].reshape(n, n)
+
+    @property
+    def sigma(self) -> np.ndarray:
+        return self._sigma
+
+    @sigma.setter
+    def sigma(self, value) -> None:
+        self._sigma[:] = value
+
+    @property
+    def P(self) -> np.ndarray:
+        return self._P
+
+    @P.setter
+    def P(self, value) -> None:
+        self._P[:] = value
+
+    def _prepare(self, Lam, tau) -> None:
+        if Lam.ndim != 2 or Lam.shape[1] != self._n or tau.shape != (Lam.shape[0],) or Lam.shape[0] < 1:
+            raise ValueError(f"RLS.update: Λ must be (m, {self._n}) and τ (m,), got {Lam.shape} and {tau.shape}")
+        m = Lam.shape[0]
+        if self._shape is None or self._shape[0] != m:
+            self._layout(m, self._sigma.copy(), self._P.copy())
+        self._shape = Lam.shape
+        self._fn = compiled_entry(rls_update_packed, (self._state, Lam, tau))
+
+    def update(self, Lambda, tau) -> np.ndarray:
+        """One update with regressor Λ (m, n) and output τ (m,); returns σ (a view, updated in place)."""
+        if (type(Lambda) is _ND and type(tau) is _ND and Lambda.dtype is _F8 and tau.dtype is _F8
+                and Lambda.flags.c_contiguous and tau.flags.c_contiguous and Lambda.shape == self._shape):
+            self._fn(self._state, Lambda, tau)     # the kernel checks τ's length
+            return self._sigma
+        return self._update_slow(Lambda, tau)
+
+    def _update_slow(self, Lambda, tau) -> np.ndarray:
+        Lambda = np.ascontiguousarray(Lambda, dtype=float)
+        tau = np.ascontiguousarray(tau, dtype=float)
+        if Lambda.shape != self._shape or tau.shape != (Lambda.shape[0],):
+            self._prepare(Lambda, tau)
+        self._fn(self._state, Lambda, tau)
+        return self._sigma
+
+
+def batch_least_squares(Lambdas, taus, sigma0=None, P0=None, forgetting: float = 1.0) -> np.ndarray:
+    """argmin Σ λ^{N-i}‖Λ_i σ - τ_i‖² + λ^N (σ-σ0)ᵀ P0⁻¹ (σ-σ0), by one stacked lstsq.
+
+    With ``P0=None`` there is no prior term (plain offline least squares).
+    """
+    Lams = np.asarray(Lambdas, dtype=float)
+    taus = np.asarray(taus, dtype=float)
+    N, m, n = Lams.shape
+    w = np.sqrt(forgetting ** (N - 1 - np.arange(N)))
+    A = (Lams * w[:, None, None]).reshape(N * m, n)
+    b = (taus * w[:, None]).reshape(N * m)
+    if P0 is not None:
+        P0 = np.asarray(P0, dtype=float)
+        P0 = P0 * np.eye(n) if P0.ndim == 0 else P0
+        s0 = np.zeros(n) if sigma0 is None else np.asarray(sigma0, float)
+        R = np.linalg.cholesky(np.linalg.inv(P0)).T * math.sqrt(forgetting ** N)  # RᵀR = λ^N P0⁻¹
+        A = np.vstack([A, R])
+        b = np.concatenate([b, R @ s0])
+    return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
+def offline_least_squares(Lambdas, taus) -> np.ndarray:
+    """The paper's offline comparison: ordinary least squares over a window of samples."""
+    return batch_least_squares(Lambdas, taus)
