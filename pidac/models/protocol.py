@@ -68,8 +68,11 @@ class RobotModel(Protocol):
         ...
 
     @property
-    def friction_mask(self) -> np.ndarray:
-        """Boolean (p,): True for the friction parameters (kept by a payload covariance reset)."""
+    def friction_index(self) -> np.ndarray:
+        """Integer (n, 2): the indices in σ of joint j's viscous and Coulomb coefficients.
+
+        The friction torque of joint j is σ[fi[j, 0]] q̇_j + σ[fi[j, 1]] sign(q̇_j); these
+        parameters are kept by a payload covariance reset."""
         ...
 
     def payload_direction(self) -> np.ndarray:
@@ -78,6 +81,10 @@ class RobotModel(Protocol):
 
     def with_payload(self, mass: float) -> "RobotModel":
         """The same arm carrying a payload of ``mass`` [kg] at its payload point."""
+        ...
+
+    def mass_is_pd(self, sigma, q) -> bool:
+        """Whether M(q; σ) is positive definite (a model may check it for every q at once)."""
         ...
 
     def project(self, sigma, P=None) -> np.ndarray:
