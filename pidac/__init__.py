@@ -1,5 +1,5 @@
 """pidac: PID + digital acceleration control (PID-DAC) with a sliding-mode differentiator (ESDS)
-and online identification, for robot manipulators.
+and online identification, for robot manipulators with any number of joints.
 
 Python API (keyword-only options, named results)::
 
@@ -7,25 +7,43 @@ Python API (keyword-only options, named results)::
     res = pidac.simulate("fig8-pidac-si-vertical", t_end=15.0)
     res.summary()["rms_error"], res.t, res.theta, res.tau, res.sigma_hat
 
-Blocks: :mod:`pidac.arm` (model, regressor), :mod:`pidac.differentiator` (ESDS),
-:mod:`pidac.filters` (LPF, SVF), :mod:`pidac.pid`, :mod:`pidac.dac`,
-:mod:`pidac.identification` (RLS), :mod:`pidac.encoder`; :mod:`pidac.controller` composes them.
+    ctl = pidac.Controller.from_scenario("fig8-pidac-si-vertical")   # for a real arm
+    tau = ctl.step(q_measured, t)
+
+The rooms: :mod:`pidac.models` (the robot-model interface and the paper's arm),
+:mod:`pidac.blocks` (encoder, ESDS, filters, PID, DAC, RLS, online identification,
+references), :mod:`pidac.control` (controllers composed of blocks, flags),
+:mod:`pidac.plants` (native RK4, MuJoCo), :mod:`pidac.sim` (scenarios, faults, the closed loop,
+``simulate``, batches), :mod:`pidac.paper` (the paper's reproduction, using only the above).
+
+Names are imported on first use, so ``import pidac.control`` needs only NumPy and numba.
 """
-__version__ = "0.1.0"
+from __future__ import annotations
 
-from .models.paper_arm import ArmParams, bias, inertia, regressor  # noqa: E402
-from .sim.scenario import Scenario, ScenarioError, builtin_names, load_scenario  # noqa: E402
-from .sim.simulate import SimResult, simulate  # noqa: E402
-from .control.flags import Flag  # noqa: E402
-from .control.controller import Controller  # noqa: E402
-from . import plants  # noqa: E402
+import importlib
 
-__all__ = ["ArmParams", "inertia", "bias", "regressor", "Scenario", "ScenarioError", "load_scenario",
-           "builtin_names", "simulate", "SimResult", "simulate_many", "Controller", "Flag", "plants",
-           "__version__"]
+__version__ = "0.2.0"
+
+_NAMES = {
+    "Scenario": "sim.scenario", "ScenarioError": "sim.scenario", "load_scenario": "sim.scenario",
+    "builtin_names": "sim.scenario", "simulate": "sim.simulate", "SimResult": "sim.result",
+    "simulate_many": "sim.batch", "Controller": "control.controller", "Flag": "control.flags",
+    "ArmParams": "models.paper_arm",
+}
+_MODULES = ("models", "blocks", "control", "plants", "sim", "paper", "bench")
+
+__all__ = sorted(_NAMES) + ["__version__"]
 
 
-def simulate_many(scenarios, **kw):
-    """Run many scenarios in a process pool (see :func:`pidac.batch.simulate_many`)."""
-    from .sim.batch import simulate_many as _sm
-    return _sm(scenarios, **kw)
+def __getattr__(name: str):
+    if name in _NAMES:
+        value = getattr(importlib.import_module(f".{_NAMES[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    if name in _MODULES:
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module 'pidac' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(list(globals()) + list(_NAMES) + list(_MODULES))

@@ -28,37 +28,42 @@ from __future__ import annotations
 from .._jit import njit
 from ..blocks.filters import lpf_step
 
-__all__ = ["MEMORY_CODES", "LPF_POSITION_CODES", "dac_compose"]
+__all__ = ["MEMORIES", "LPF_POSITIONS", "MEMORY_CODES", "LPF_POSITION_CODES", "dac_compose"]
 
-MEMORY_CODES = {"applied": 0, "prefilter": 1, "dac": 2}
-LPF_POSITION_CODES = {"dac-path": 0, "whole": 1, "none": 2}
+MEMORIES = ("applied", "prefilter", "dac")
+LPF_POSITIONS = ("dac-path", "whole", "none")
+MEMORY_CODES = {k: i for i, k in enumerate(MEMORIES)}
+LPF_POSITION_CODES = {k: i for i, k in enumerate(LPF_POSITIONS)}
 
 
 @njit
 def dac_compose(memory, lpf_pos, M, ddq_d, ddq_e, u_pid, lpf_p, lpf_z, mem, tmp, tau):
-    """Eq. 1 under the chosen reading.
+    """Eq. 1 under the chosen reading, for n joints.
 
-    M (2, 2); ddq_d, ddq_e, u_pid (2,); mem (6,) = [τ_applied(k-1), v(k-1), d(k-1)] (v: the
-    filter's input, d: the DAC part), updated here except τ_applied, which the caller stores
-    after saturation; tmp (2, 2) scratch; result in tau (2,).
+    M (n, n); ddq_d, ddq_e, u_pid (n,); mem (3, n) rows = [τ_applied(k-1), v(k-1), d(k-1)]
+    (v: the filter's input, d: the DAC part), updated here except τ_applied, which the caller
+    stores after saturation; tmp (2, n) scratch; result in tau (n,) [N m].
     """
-    off = 0 if memory == 0 else (2 if memory == 1 else 4)
-    for j in range(2):
-        a = M[j, 0] * (ddq_d[0] - ddq_e[0]) + M[j, 1] * (ddq_d[1] - ddq_e[1])
-        tmp[0, j] = mem[off + j] + a              # m + a
+    n = tau.shape[0]
+    row = memory                                  # applied 0, prefilter 1 (v), dac 2 (d)
+    for j in range(n):
+        a = M[j, 0] * (ddq_d[0] - ddq_e[0])
+        for k in range(1, n):
+            a += M[j, k] * (ddq_d[k] - ddq_e[k])
+        tmp[0, j] = mem[row, j] + a               # m + a
     if lpf_pos == 0:
         lpf_step(lpf_p, lpf_z, tmp[0], tmp[1])    # d = LPF[m + a]
-        for j in range(2):
-            mem[2 + j] = tmp[0, j]
-            mem[4 + j] = tmp[1, j]
+        for j in range(n):
+            mem[1, j] = tmp[0, j]
+            mem[2, j] = tmp[1, j]
             tau[j] = tmp[1, j] + u_pid[j]
     else:
-        for j in range(2):
-            mem[4 + j] = tmp[0, j]
+        for j in range(n):
+            mem[2, j] = tmp[0, j]
             tmp[0, j] += u_pid[j]                 # v = d + u
-            mem[2 + j] = tmp[0, j]
+            mem[1, j] = tmp[0, j]
         if lpf_pos == 1:
             lpf_step(lpf_p, lpf_z, tmp[0], tau)
         else:
-            for j in range(2):
+            for j in range(n):
                 tau[j] = tmp[0, j]

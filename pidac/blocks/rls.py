@@ -1,4 +1,4 @@
-"""Online identification of J1..J9: recursive least squares (paper Eq. 10-11) and its batch twin.
+"""Online identification: recursive least squares (paper Eq. 10-11) and its batch twin.
 
 RLS with forgetting factor λ (λ = 1 is the paper), for a regressor Λ (m × n), output τ (m):
 
@@ -15,8 +15,9 @@ After N updates σ_N is exactly the minimizer of
 
 (:func:`batch_least_squares`), which the tests check.
 
-:func:`project_inertia` keeps M̂(θ) positive definite for every θ2: with c = cos θ2,
-det M = J1·J2 - J3²c²/4, so M ≻ 0 ∀θ2 ⇔ J1 > 0, J2 > 0, J3² < 4·J1·J2.
+The regressor is any model's (m outputs = joints, n parameters); keeping M̂ positive definite
+is the model's own projection (``RobotModel.project``; the paper arm's in
+:mod:`pidac.models.paper_arm`).
 """
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ import numpy as np
 from .._jit import compiled_entry, njit
 
 __all__ = ["RLS", "RLSParams", "rls_update", "rls_update_packed", "batch_least_squares",
-           "offline_least_squares", "project_inertia", "inertia_is_pd"]
+           "offline_least_squares"]
 
 
 @njit
@@ -123,39 +124,6 @@ def _rls_core(lam, trace_max, sigma, P, Lam, tau, W, m, n):
             for j in range(n):
                 P[i, j] *= s
     return e2
-
-
-@njit
-def project_inertia(sigma, jmin, margin):
-    """Project J1, J2, J3 (σ[0:3]) so M̂ ≻ 0 for all θ2; friction and gravity terms untouched.
-
-    J1, J2 ← max(J, jmin);  |J3| ← min(|J3|, 2·sqrt((1 - margin)·J1·J2)). Returns True if changed.
-    """
-    changed = False
-    if sigma[0] < jmin:
-        sigma[0] = jmin
-        changed = True
-    if sigma[1] < jmin:
-        sigma[1] = jmin
-        changed = True
-    b = 2.0 * math.sqrt((1.0 - margin) * sigma[0] * sigma[1])
-    # margin = 0 puts |J3| on the boundary J3² = 4·J1·J2 (M̂ singular at θ2 = 0) and rounding
-    # can land it outside: shrink by a few ulps until strictly inside, so M̂ ≻ 0 as promised.
-    while b > 0.0 and b * b >= 4.0 * sigma[0] * sigma[1]:
-        b *= 1.0 - 2.0 ** -52
-    if sigma[2] > b:
-        sigma[2] = b
-        changed = True
-    elif sigma[2] < -b:
-        sigma[2] = -b
-        changed = True
-    return changed
-
-
-@njit
-def inertia_is_pd(sigma):
-    """True if M̂(θ) built from σ is positive definite for every θ2."""
-    return sigma[0] > 0.0 and sigma[1] > 0.0 and sigma[2] * sigma[2] < 4.0 * sigma[0] * sigma[1]
 
 
 @dataclass(frozen=True)

@@ -12,85 +12,100 @@ mass at l1, the payload m_p a point mass at the tip of link 2.
 
 Rotor (armature) inertia reflected through the gearbox adds diag(Ia1, Ia2) to M in the plant;
 it is not part of J1..J9 (the paper's model does not have it), so a controller using the
-paper's model does not know it.
+paper's model does not know it (:attr:`ArmParams.armature`).
 
 Coulomb friction sgn(θ̇) is discontinuous. The plant offers three treatments (``friction``):
 ``"tanh"`` (default): J5·tanh(θ̇/ε), ε = ``friction_eps`` = 1e-3 rad/s, smooth so fixed-step
 RK4 keeps its order; ``"sign"``: the exact discontinuous sign (chatters around θ̇ = 0);
 ``"none"``. The regressor and :func:`bias` use the exact sign, as the paper does.
+
+:class:`ArmParams` is the frozen description of the arm and implements the robot-model
+interface (:class:`pidac.models.protocol.RobotModel`) with σ = J1..J9; the compiled kernels
+below are what the closed loop calls.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
-from typing import Literal
+from dataclasses import dataclass
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .._jit import njit
+from ..params import check, param
 
 __all__ = [
     "ArmParams", "inertia", "bias", "regressor", "forward_dynamics", "energy",
-    "FRICTION_CODES", "gravity_torque",
+    "FRICTION_CODES", "gravity_torque", "PARAM_NAMES",
 ]
 
 FRICTION_CODES = {"none": 0, "tanh": 1, "sign": 2}
+PARAM_NAMES = ("J1", "J2", "J3", "J4", "J5", "J6", "J7", "J8", "J9")
+_T1 = "Table 1"
 
-_F = dict(allow_inf_nan=False)
 
-
-class ArmParams(BaseModel):
-    """Physical parameters of the arm (Table 1), SI units, frozen.
+@dataclass(frozen=True)
+class ArmParams:
+    """Physical parameters of the arm (Table 1), SI units, frozen and validated.
 
     ``plane="horizontal"`` puts gravity normal to the plane of motion, so J8 = J9 = 0;
     ``"vertical"`` puts it in the plane (g = 9.81 m/s², Fig. 3).
     """
 
-    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+    m1: float = param(0.112, doc="mass of link 1", unit="kg", ge=0, le=1e3, source=_T1)
+    m2: float = param(0.150, doc="mass of link 2", unit="kg", ge=0, le=1e3, source=_T1)
+    mj2: float = param(0.410, doc="mass of joint 2, point mass at l1", unit="kg", ge=0, le=1e3, source=_T1)
+    mp: float = param(0.100, doc="payload, point mass at the tip of link 2", unit="kg", ge=0, le=1e3,
+                      source=_T1)
+    l1: float = param(0.14, doc="length of link 1", unit="m", gt=0, le=10.0, source=_T1)
+    l2: float = param(0.150, doc="length of link 2", unit="m", gt=0, le=10.0, source=_T1)
+    lg1: float = param(0.0625, doc="joint 1 to centre of mass of link 1", unit="m", ge=0, le=10.0, source=_T1)
+    lg2: float = param(0.0750, doc="joint 2 to centre of mass of link 2", unit="m", ge=0, le=10.0, source=_T1)
+    ig1: float = param(5.56e-4, doc="inertia of link 1 about its centre of mass", unit="kg m²", gt=0,
+                       le=1e3, source=_T1)
+    ig2: float = param(2.81e-4, doc="inertia of link 2 about its centre of mass", unit="kg m²", gt=0,
+                       le=1e3, source=_T1)
+    cv1: float = param(1.22e-4, doc="viscous friction, joint 1", unit="N m s/rad", ge=0, le=1e3, source=_T1)
+    cv2: float = param(1.22e-4, doc="viscous friction, joint 2", unit="N m s/rad", ge=0, le=1e3, source=_T1)
+    cc1: float = param(1.20e-2, doc="Coulomb friction, joint 1", unit="N m", ge=0, le=1e3,
+                       source="Table 1 'C_e1'")
+    cc2: float = param(1.20e-2, doc="Coulomb friction, joint 2", unit="N m", ge=0, le=1e3,
+                       source="Table 1 'C_e2'")
+    g: float = param(9.81, doc="gravitational acceleration", unit="m/s²", ge=0, le=100.0)
+    plane: str = param("vertical", doc="vertical: gravity in the plane of motion; horizontal: normal to it",
+                       choices=("vertical", "horizontal"), source="Fig. 3")
+    rotor_inertia: tuple[float, ...] = param((0.0, 0.0), doc="rotor (armature) inertia reflected to each "
+                                             "joint; not in the paper", unit="kg m²", ge=0, le=1e3)
+    torque_limit: tuple[float, ...] | None = param(None, doc="actuator torque limit per joint; None = "
+                                                   "unlimited (the paper)", unit="N m", gt=0)
 
-    m1: float = Field(0.112, ge=0, description="mass of link 1 [kg] (Table 1)")
-    m2: float = Field(0.150, ge=0, description="mass of link 2 [kg] (Table 1)")
-    mj2: float = Field(0.410, ge=0, description="mass of joint 2, point mass at l1 [kg] (Table 1)")
-    mp: float = Field(0.100, ge=0, description="payload, point mass at the tip of link 2 [kg] (Table 1)")
-    l1: float = Field(0.14, gt=0, description="length of link 1 [m] (Table 1)")
-    l2: float = Field(0.150, gt=0, description="length of link 2 [m] (Table 1)")
-    lg1: float = Field(0.0625, ge=0, description="joint 1 to centre of mass of link 1 [m] (Table 1)")
-    lg2: float = Field(0.0750, ge=0, description="joint 2 to centre of mass of link 2 [m] (Table 1)")
-    ig1: float = Field(5.56e-4, gt=0, description="inertia of link 1 about its centre of mass [kg m²] (Table 1)")
-    ig2: float = Field(2.81e-4, gt=0, description="inertia of link 2 about its centre of mass [kg m²] (Table 1)")
-    cv1: float = Field(1.22e-4, ge=0, description="viscous friction, joint 1 [N m s/rad] (Table 1)")
-    cv2: float = Field(1.22e-4, ge=0, description="viscous friction, joint 2 [N m s/rad] (Table 1)")
-    cc1: float = Field(1.20e-2, ge=0, description="Coulomb friction, joint 1 [N m] (Table 1 'C_e1')")
-    cc2: float = Field(1.20e-2, ge=0, description="Coulomb friction, joint 2 [N m] (Table 1 'C_e2')")
-    g: float = Field(9.81, ge=0, description="gravitational acceleration [m/s²]")
-    plane: Literal["vertical", "horizontal"] = Field(
-        "vertical", description="vertical: gravity in the plane of motion; horizontal: normal to it")
-    rotor_inertia: tuple[float, float] = Field(
-        (0.0, 0.0), description="rotor (armature) inertia reflected to each joint [kg m²]; not in the paper")
-    torque_limit: tuple[float, float] | None = Field(
-        None, description="actuator torque limit per joint [N m]; None = unlimited (the paper)")
+    n = 2                       # joints (a class constant, not a parameter)
+    param_names = PARAM_NAMES
 
-    @model_validator(mode="after")
-    def _physical(self):
+    def __post_init__(self):
+        object.__setattr__(self, "rotor_inertia", tuple(float(v) for v in self.rotor_inertia))
+        if self.torque_limit is not None:
+            object.__setattr__(self, "torque_limit", tuple(float(v) for v in self.torque_limit))
+        check(self)
+        for name in ("rotor_inertia", "torque_limit"):
+            v = getattr(self, name)
+            if v is not None and len(v) != 2:
+                raise ValueError(f"{name} needs one value per joint (2), got {list(v)}")
         if self.lg1 > self.l1:
             raise ValueError(f"lg1 = {self.lg1} m lies outside link 1 (l1 = {self.l1} m)")
         if self.lg2 > self.l2:
             raise ValueError(f"lg2 = {self.lg2} m lies outside link 2 (l2 = {self.l2} m)")
-        if any((not math.isfinite(r)) or r < 0 for r in self.rotor_inertia):
-            raise ValueError(f"rotor_inertia must be finite and >= 0, got {self.rotor_inertia}")
-        if self.torque_limit is not None and any(
-                (not math.isfinite(t)) or t <= 0 for t in self.torque_limit):
-            raise ValueError(f"torque_limit must be finite and > 0, got {self.torque_limit}")
-        return self
+        if not all(math.isfinite(v) for v in self.base_params()):
+            raise ValueError("the arm parameters give non-finite J1..J9 (values too large)")
 
     @classmethod
-    def paper(cls, plane: Literal["vertical", "horizontal"] = "vertical", **changes) -> "ArmParams":
+    def paper(cls, plane: str = "vertical", **changes) -> "ArmParams":
         """Table 1 with m_p = 0.100 kg and g = 9.81 m/s² (``changes`` override any field)."""
         return cls(plane=plane, **changes)
 
     def replace(self, **changes) -> "ArmParams":
         """A validated copy with some fields changed (e.g. ``replace(mp=0.25)``)."""
-        return type(self).model_validate({**self.model_dump(), **changes})
+        return dataclasses.replace(self, **changes)
 
     def base_params(self) -> np.ndarray:
         """J1..J9 of Eq. 4 as a float array of shape (9,)."""
@@ -106,16 +121,74 @@ class ArmParams(BaseModel):
             (m2 * lg2 + mp * l2) * g,                             # J9
         ])
 
-    def armature(self) -> np.ndarray:
-        return np.asarray(self.rotor_inertia, dtype=float)
-
     def lambda_min(self) -> float:
         """Smallest eigenvalue of M(θ) + diag(Ia) over θ2 [kg m²] (closed form per θ2, 1° grid)."""
         J = self.base_params()
-        Ia = self.armature()
+        Ia = self.armature
         c2 = np.cos(np.linspace(0.0, np.pi, 181))     # M depends on θ2 through cos θ2 only
         a, b, d = J[0] + J[1] + J[2] * c2 + Ia[0], J[1] + 0.5 * J[2] * c2, J[1] + Ia[1]
         return float(np.min(0.5 * (a + d) - np.sqrt(0.25 * (a - d) ** 2 + b * b)))
+
+    # ---- the robot-model interface (pidac.models.protocol.RobotModel), σ = J1..J9
+    def params(self) -> np.ndarray:
+        """σ = J1..J9 (Eq. 4)."""
+        return self.base_params()
+
+    @property
+    def armature(self) -> np.ndarray:
+        """Rotor inertia per joint [kg m²] (not among J1..J9)."""
+        return np.asarray(self.rotor_inertia, dtype=float)
+
+    @property
+    def friction_index(self) -> np.ndarray:
+        """Viscous, Coulomb parameter of each joint: (J4, J5), (J6, J7)."""
+        return np.array([[3, 4], [5, 6]], dtype=np.int64)
+
+    def _sigma(self, sigma):
+        return self.base_params() if sigma is None else _J(sigma)
+
+    def inertia(self, q, sigma=None) -> np.ndarray:
+        """M(θ; σ) of Eq. 6, (2, 2)."""
+        return inertia(self._sigma(sigma), q)
+
+    def bias(self, q, dq, sigma=None) -> np.ndarray:
+        """h(θ, θ̇; σ) of Eq. 5 with the exact sign, (2,)."""
+        return bias(self._sigma(sigma), q, dq)
+
+    def gravity(self, q, sigma=None) -> np.ndarray:
+        """The gravity part of h, (2,)."""
+        return gravity_torque(self._sigma(sigma), q)
+
+    def regressor(self, q, dq, ddq) -> np.ndarray:
+        """Λ of Eq. 9, (2, 9)."""
+        return regressor(q, dq, ddq)
+
+    def static_regressor(self, q, dq) -> np.ndarray:
+        """The gravity (J8, J9) and Coulomb (J5, J7) columns of Λ, (2, 9)."""
+        out = np.empty((2, 9))
+        static_regressor_into(float(q[0]), float(q[1]), float(dq[0]), float(dq[1]), out)
+        return out
+
+    def payload_direction(self) -> np.ndarray:
+        """∂σ/∂m_p: σ is affine in m_p, so one unit step gives it exactly."""
+        return self.replace(mp=self.mp + 1.0).base_params() - self.base_params()
+
+    def with_payload(self, mass: float) -> "ArmParams":
+        return self.replace(mp=float(mass))
+
+    def mass_is_pd(self, sigma, q=None) -> bool:
+        """M(θ; σ) ≻ 0 for every θ2 (closed form, :func:`inertia_is_pd`)."""
+        return bool(inertia_is_pd(_J(sigma)))
+
+    def project(self, sigma, P=None, *, jmin: float = 1e-5, margin: float = 0.05) -> np.ndarray:
+        """Clamp J1-J3 (:func:`project_inertia`); with P, also shift the others by their
+        regression on J1-J3 under P (:func:`project_consistent`)."""
+        s = _J(sigma).copy()
+        if P is None:
+            project_inertia(s, jmin, margin)
+        else:
+            project_consistent(s, np.asarray(P, float), jmin, margin, True)
+        return s
 
 
 # ----------------------------------------------------------------------------- kernels
@@ -219,6 +292,86 @@ def accel(J, arm, fmode, eps, q1, q2, dq1, dq2, tau1, tau2):
     return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
 
 
+
+@njit
+def static_regressor_into(q1, q2, dq1, dq2, out):
+    """The part of Λ (Eq. 9) that depends on θ and sgn θ̇ only: columns J5, J7 (Coulomb) and
+    J8, J9 (gravity); every other entry 0. Into ``out`` (2, 9)."""
+    for a in range(2):
+        for k in range(9):
+            out[a, k] = 0.0
+    c12 = math.cos(q1 + q2)
+    out[0, 4] = sgn(dq1)
+    out[0, 7] = math.cos(q1)
+    out[0, 8] = c12
+    out[1, 6] = sgn(dq2)
+    out[1, 8] = c12
+
+
+@njit
+def gravity_into(J, q1, q2, out):
+    """The gravity part of h: [J8 cos θ1 + J9 cos(θ1 + θ2), J9 cos(θ1 + θ2)] into ``out`` (2,)."""
+    c12 = math.cos(q1 + q2)
+    out[0] = J[7] * math.cos(q1) + J[8] * c12
+    out[1] = J[8] * c12
+
+
+@njit
+def project_inertia(sigma, jmin, margin):
+    """Project J1, J2, J3 (σ[0:3]) so M̂ ≻ 0 for all θ2; friction and gravity terms untouched.
+
+    With c = cos θ2, det M = J1·J2 - J3²c²/4, so M ≻ 0 ∀θ2 ⇔ J1 > 0, J2 > 0, J3² < 4·J1·J2:
+    J1, J2 ← max(J, jmin);  |J3| ← min(|J3|, 2·sqrt((1 - margin)·J1·J2)). Returns True if changed.
+    """
+    changed = False
+    if sigma[0] < jmin:
+        sigma[0] = jmin
+        changed = True
+    if sigma[1] < jmin:
+        sigma[1] = jmin
+        changed = True
+    b = 2.0 * math.sqrt((1.0 - margin) * sigma[0] * sigma[1])
+    # margin = 0 puts |J3| on the boundary J3² = 4·J1·J2 (M̂ singular at θ2 = 0) and rounding
+    # can land it outside: shrink by a few ulps until strictly inside, so M̂ ≻ 0 as promised.
+    while b > 0.0 and b * b >= 4.0 * sigma[0] * sigma[1]:
+        b *= 1.0 - 2.0 ** -52
+    if sigma[2] > b:
+        sigma[2] = b
+        changed = True
+    elif sigma[2] < -b:
+        sigma[2] = -b
+        changed = True
+    return changed
+
+
+@njit
+def inertia_is_pd(sigma):
+    """True if M̂(θ) built from σ is positive definite for every θ2."""
+    return sigma[0] > 0.0 and sigma[1] > 0.0 and sigma[2] * sigma[2] < 4.0 * sigma[0] * sigma[1]
+
+
+@njit
+def project_consistent(sigma, P, jmin, margin, shift):
+    """Keep M̂ ≻ 0: clamp J1-J3 (:func:`project_inertia`); with ``shift``, then move the other
+    parameters by their regression on J1-J3 under P (σ_r += P_rI P_II⁻¹ Δσ_I), so the change
+    stays the least-squares-consistent one instead of a bare clamp. P is left as it is."""
+    o0, o1, o2 = sigma[0], sigma[1], sigma[2]
+    if not project_inertia(sigma, jmin, margin) or not shift:
+        return
+    d0, d1, d2 = sigma[0] - o0, sigma[1] - o1, sigma[2] - o2
+    # x = P_II⁻¹ d (3x3, Cramer's rule; P_II ≻ 0)
+    a, b, c = P[0, 0], P[0, 1], P[0, 2]
+    e, f, g = P[1, 1], P[1, 2], P[2, 2]
+    det = a * (e * g - f * f) - b * (b * g - f * c) + c * (b * f - e * c)
+    if not det > 0.0:
+        return
+    x0 = ((e * g - f * f) * d0 + (c * f - b * g) * d1 + (b * f - c * e) * d2) / det
+    x1 = ((c * f - b * g) * d0 + (a * g - c * c) * d1 + (b * c - a * f) * d2) / det
+    x2 = ((b * f - c * e) * d0 + (b * c - a * f) * d1 + (a * e - b * b) * d2) / det
+    for r in range(3, 9):
+        sigma[r] += P[r, 0] * x0 + P[r, 1] * x1 + P[r, 2] * x2
+
+
 # ----------------------------------------------------------------------------- public API
 
 def _J(J) -> np.ndarray:
@@ -253,9 +406,9 @@ def regressor(q, dq, ddq) -> np.ndarray:
 
 def gravity_torque(J, q) -> np.ndarray:
     """The gravity part of h: [J8 cos θ1 + J9 cos(θ1+θ2), J9 cos(θ1+θ2)]."""
-    J = _J(J)
-    c12 = math.cos(q[0] + q[1])
-    return np.array([J[7] * math.cos(q[0]) + J[8] * c12, J[8] * c12])
+    out = np.empty(2)
+    gravity_into(_J(J), float(q[0]), float(q[1]), out)
+    return out
 
 
 def forward_dynamics(J, q, dq, tau, armature=(0.0, 0.0), friction: str = "tanh",

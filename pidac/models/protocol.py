@@ -87,7 +87,10 @@ class RobotModel(Protocol):
         """Whether M(q; σ) is positive definite (a model may check it for every q at once)."""
         ...
 
-    def project(self, sigma, P=None) -> np.ndarray:
-        """An estimate near ``sigma`` whose M̂ is positive definite (the model's own method; the
-        covariance P, if given, may weight the correction). Returns a new array (p,)."""
+    def project(self, sigma, P=None, *, jmin: float = 1e-5, margin: float = 0.05) -> np.ndarray:
+        """An estimate near ``sigma`` whose M̂ is positive definite (the model's own method).
+
+        ``P``, if given, is the identifier's covariance: the other parameters may then be moved
+        consistently with the correction. ``jmin`` [kg m²] floors the diagonal inertia terms and
+        ``margin`` keeps a relative distance from singularity. Returns a new array (p,)."""
         ...

@@ -276,6 +276,11 @@ class MujocoPlant:
     # ------------------------------------------------------------------ state
     n = 2
 
+    @property
+    def true_model(self) -> ArmParams:
+        """The arm as it is now (with the current payload)."""
+        return self.arm
+
     def set_payload(self, mass: float) -> None:
         """The payload at the tip is now ``mass`` [kg]."""
         self.set_arm(self.arm.replace(mp=float(mass)))

@@ -83,10 +83,15 @@ class NativePlant:
         """Change the physical parameters (e.g. the payload) from now on."""
         self.arm = arm
         self.J = arm.base_params()
-        self.armature = arm.armature()
+        self.armature = arm.armature
         self.limit = np.full(2, np.inf) if arm.torque_limit is None else np.asarray(arm.torque_limit, float)
 
     n = 2
+
+    @property
+    def true_model(self) -> ArmParams:
+        """The arm as it is now (with the current payload)."""
+        return self.arm
 
     def set_payload(self, mass: float) -> None:
         """The payload at the tip is now ``mass`` [kg]."""

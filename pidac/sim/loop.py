@@ -1,170 +1,178 @@
-"""The closed loop: plant sampled every T with zero-order hold, controller, faults, logging.
+"""The closed loop: plant sampled every T with zero-order hold, controller, faults, observers.
 
 Per sample k (t = k·T):
-1. payload events due by t switch the plant's true parameters (and what an oracle sees)
-2. sensor: θ_true(k) + faults (seeded noise, spikes, a frozen encoder) → controller
-   (a dropped sample keeps the previous command and skips the controller)
-3. torque: the command, optionally one sample late (actuator delay), saturated by the plant
-4. log, then the plant advances over [t_k, t_k+1] (sample-time jitter stretches the interval)
-5. divergence: a non-finite state or |θ| past ``bound`` stops the run and is reported
 
-Steps 2-3 are :func:`sample_io`, shared by the compiled native loop (:func:`run_native`) and
-the Python loop that drives any other plant (:func:`run_plant`, e.g. MuJoCo).
+1. payload events due by t switch the plant's true parameters (and what an oracle sees);
+2. sensor: θ_true(k) + faults (:func:`pidac.sim.faults.sensor_read`) → controller; a dropped
+   sample keeps the previous command and skips the controller;
+3. torque: the command, ``delay`` samples late (:func:`pidac.sim.faults.actuator_delay`),
+   saturated by the plant;
+4. observers: the log (every ``stride``-th sample) and, when enabled, the per-sample checks of
+   :mod:`pidac.sim.monitor`; then the plant advances over [t_k, t_k+1] (jitter stretches it);
+5. divergence: a non-finite state or |θ| past ``bound`` stops the run and is reported.
+
+Two implementations of these steps, one per kind of plant:
+
+- :func:`run_compiled`: the paper arm's native plant (RK4, :mod:`pidac.plants.native`) and its
+  compiled controller, all in one compiled loop; it runs samples k0..k1-1 and keeps its state in
+  :class:`LoopState`, so a long run (the soak) goes chunk by chunk;
+- :func:`run_python`: any plant with the plant interface (MuJoCo, Pinocchio, a replay of
+  recorded angles) and any :class:`~pidac.control.controller.Controller`, in Python, with
+  observer callables for anything else (the identification study's replay).
+
+The tests check the two give the same log on the paper arm.
 """
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from .._jit import njit
-from ..control.controller import controller_step
-from ..plants.native import clip_torque, rk4_advance
 from ..blocks.reference import reference_into
+from ..control.paper_step import paper_step
+from ..plants.native import clip_torque, rk4_advance
+from .faults import MAX_DELAY, actuator_delay, jitter_interval, sensor_read
+from .monitor import monitor_nonfinite, monitor_sample
 
-__all__ = ["run_native", "run_plant", "sample_io", "FAULT_FIELDS", "LoopBuffers"]
-
-# fault pack: noise_std [rad], spike_prob, spike_mag [rad], freeze_t0, freeze_t1 [s],
-# drop_prob, jitter (fraction of T), delay (samples: 0 or 1)
-FAULT_FIELDS = ("noise_std", "spike_prob", "spike_mag", "freeze_t0", "freeze_t1",
-                "drop_prob", "jitter", "delay")
+__all__ = ["LoopState", "Logs", "new_loop_state", "new_logs", "run_compiled", "run_python"]
 
 
-@njit
-def sample_io(k, t, x, cp, cs, rp, fp, rnd, J_true, arm_true, ref, qs, hold, tau):
-    """Steps 2-3 for sample k: writes the torque to apply into ``tau``; returns fault bits.
+class LoopState(NamedTuple):
+    """The loop's own state (what persists between chunks of one run)."""
+    ref: np.ndarray        # (3, n) reference of the sample
+    qs: np.ndarray         # (n,) sensor reading
+    cmd: np.ndarray        # (n,) controller command
+    last_cmd: np.ndarray   # (n,) last command (kept on a dropped sample)
+    tau: np.ndarray        # (n,) torque applied
+    last_read: np.ndarray  # (n,) encoder's last reading (a frozen encoder repeats it)
+    ring: np.ndarray       # (MAX_DELAY, n) actuator delay line
+    ipos: np.ndarray       # (2,) int64: delay-line position, payload events applied
 
-    x: plant state [θ, θ̇]; hold (3, 2) rows = [last command, unused, last sensor reading]
-    (the caller seeds row 2 with the initial angle, so an encoder frozen from t = 0 reads it).
-    rnd (n, 7): seeded columns [spike, spike sign 1, spike sign 2, drop, noise 1, noise 2,
-    jitter]: uniforms on [0, 1) except the noise (standard normal); 0 rows when no fault is on.
-    """
-    reference_into(rp, t, ref)
-    have_rnd = rnd.shape[0] > 0
-    for j in range(2):
-        qs[j] = x[j]
-        if have_rnd and fp[0] > 0.0:
-            qs[j] += fp[0] * rnd[k, 4 + j]
-    if fp[3] <= t < fp[4]:
-        qs[0], qs[1] = hold[2, 0], hold[2, 1]        # frozen encoder: last reading repeats
-    else:
-        hold[2, 0], hold[2, 1] = qs[0], qs[1]
-    if have_rnd and fp[1] > 0.0 and rnd[k, 0] < fp[1]:
-        for j in range(2):
-            qs[j] += fp[2] * (1.0 if rnd[k, 1 + j] < 0.5 else -1.0)
-    flags = 0
-    if have_rnd and fp[5] > 0.0 and rnd[k, 3] < fp[5]:
-        flags = 64                                     # dropped: actuator keeps the last command
-        cmd0, cmd1 = hold[0, 0], hold[0, 1]
-    else:
-        flags = controller_step(cp, cs, qs, t, ref, J_true, arm_true, tau)
-        cmd0, cmd1 = tau[0], tau[1]
-    if fp[7] >= 1.0:
-        tau[0], tau[1] = hold[0, 0], hold[0, 1]        # one-sample actuator delay
-    else:
-        tau[0], tau[1] = cmd0, cmd1
-    hold[0, 0], hold[0, 1] = cmd0, cmd1
-    return flags
+
+class Logs(NamedTuple):
+    """Preallocated logs, one row every ``stride`` samples (σ̂ may have 0 rows)."""
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    tau: np.ndarray
+    sigma: np.ndarray
+    flags: np.ndarray
+
+
+def new_loop_state(n: int, q0) -> LoopState:
+    z = np.zeros
+    return LoopState(z((3, n)), z(n), z(n), z(n), z(n), np.array(q0, dtype=float), z((MAX_DELAY, n)),
+                     z(2, dtype=np.int64))
+
+
+def new_logs(n_samples: int, stride: int, n: int, p: int, log_sigma: bool) -> Logs:
+    m = (n_samples + stride - 1) // stride
+    return Logs(np.zeros(m), np.zeros((m, n)), np.zeros((m, n)), np.zeros((m, n)),
+                np.zeros((m if log_sigma else 0, p)), np.zeros(m, dtype=np.int64))
 
 
 @njit
-def run_native(cp, cs, rp, fp, rnd, ev_t, ev_J, arm, lim, fmode, eps, dt, nsub, x, n, bound,
-               stride, log_t, log_q, log_qd, log_tau, log_sigma, log_flags):
-    """Compiled closed loop over n samples on the native plant; returns (samples done, diverged).
+def _log(logs, r, t, q, ref, tau, sigma, flags):
+    logs.t[r] = t
+    for j in range(tau.shape[0]):
+        logs.q[r, j] = q[j]
+        logs.qd[r, j] = ref[0, j]
+        logs.tau[r, j] = tau[j]
+    logs.flags[r] = flags
+    if logs.sigma.shape[0] > 0:
+        for i in range(sigma.shape[0]):
+            logs.sigma[r, i] = sigma[i]
 
-    ev_t (n_ev,), ev_J (n_ev + 1, 9): true J before the first event and after each one.
-    Logs every ``stride``-th sample into the preallocated arrays (log_sigma may have 0 rows).
-    """
-    ref = np.zeros((3, 2))
-    qs = np.zeros(2)
-    tau = np.zeros(2)
-    hold = np.zeros((3, 2))
-    hold[2, 0], hold[2, 1] = x[0], x[1]
-    sigma = cs[4]
-    J = ev_J[0]
-    ie = 0
+
+@njit
+def run_compiled(P, S, L, rp, rtab, fp, rnd, ev_t, ev_sigma, arm, lim, fmode, eps, dt, nsub, x,
+                 k0, k1, bound, stride, logs, mon):
+    """Samples k0..k1-1 of the closed loop on the paper arm's native plant; returns
+    (samples done, diverged). ev_t (n_ev,), ev_sigma (n_ev + 1, 9): the true J before the
+    first event and after each one; x = [θ, θ̇] is advanced in place; ``mon.st`` empty: no checks."""
+    n = 2
+    ev = L.ipos
     n_ev = ev_t.shape[0]
-    have_sigma = log_sigma.shape[0] > 0
-    for k in range(n):
+    checks = mon.st.shape[0] > 0
+    J = ev_sigma[ev[1]]
+    for k in range(k0, k1):
         t = k * dt
-        while ie < n_ev and t >= ev_t[ie] - 1e-12:
-            ie += 1
-            J = ev_J[ie]
-        flags = sample_io(k, t, x, cp, cs, rp, fp, rnd, J, arm, ref, qs, hold, tau)
-        clip_torque(tau, lim)
+        while ev[1] < n_ev and t >= ev_t[ev[1]] - 1e-12:
+            ev[1] += 1
+            J = ev_sigma[ev[1]]
+        for i in range(J.shape[0]):
+            S.sigma_true[i] = J[i]
+        reference_into(rp, rtab, t, L.ref)
+        flags = 0
+        if sensor_read(k, t, x, fp, rnd, L.last_read, L.qs):
+            flags = 64                                     # dropped: actuator keeps the last command
+            for j in range(n):
+                L.cmd[j] = L.last_cmd[j]
+        else:
+            flags = paper_step(P, S, L.qs, t, L.ref, L.cmd)
+        for j in range(n):
+            L.last_cmd[j] = L.cmd[j]
+        actuator_delay(fp, L.ring, ev[0:1], L.cmd, L.tau)
+        clip_torque(L.tau, lim)
         if k % stride == 0:
-            r = k // stride
-            log_t[r] = t
-            log_q[r, 0], log_q[r, 1] = x[0], x[1]
-            log_qd[r, 0], log_qd[r, 1] = ref[0, 0], ref[0, 1]
-            log_tau[r, 0], log_tau[r, 1] = tau[0], tau[1]
-            log_flags[r] = flags
-            if have_sigma:
-                for i in range(9):
-                    log_sigma[r, i] = sigma[i]
-        h = dt
-        if rnd.shape[0] > 0 and fp[6] > 0.0:
-            h = dt * (1.0 + fp[6] * (2.0 * rnd[k, 6] - 1.0))
-        rk4_advance(J, arm, fmode, eps, x, tau[0], tau[1], h / nsub, nsub)
-        if not (math.isfinite(x[0]) and math.isfinite(x[1]) and math.isfinite(x[2])
-                and math.isfinite(x[3])) or abs(x[0]) > bound or abs(x[1]) > bound:
+            _log(logs, k // stride, t, x, L.ref, L.tau, S.sigma, flags)
+        bad = monitor_sample(mon, k, flags, L.ref, x, L.tau, S.sigma, S.P) if checks else False
+        rk4_advance(J, arm, fmode, eps, x, L.tau[0], L.tau[1], jitter_interval(k, dt, fp, rnd) / nsub, nsub)
+        finite = True
+        for i in range(2 * n):
+            if not math.isfinite(x[i]):
+                finite = False
+        if checks and (bad or not finite):
+            monitor_nonfinite(mon, k)
+        if not finite or abs(x[0]) > bound or abs(x[1]) > bound:
             return k + 1, True
-    return n, False
+    return k1, False
 
 
-def run_plant(plant, cp, cs, rp, fp, rnd, events, n, dt, bound, stride, logs):
-    """The same loop in Python around any plant with the plant interface (e.g. MuJoCo).
+def run_python(plant, ctl, L: LoopState, fp, rnd, events, k0: int, k1: int, dt: float, bound: float,
+               stride: int, logs: Logs, observers=()):
+    """Samples k0..k1-1 of the same loop in Python around any plant and controller; returns
+    (samples done, diverged).
 
-    ``events``: list of (t, ArmParams) applied with ``plant.set_arm``. Returns (done, diverged).
+    ``events``: time-ordered list of (t, payload mass) applied with ``plant.set_payload``
+    (``L.ipos[1]`` counts those applied); the controller's oracle then sees
+    ``plant.true_model``. ``observers``: callables ``obs(k, t, q_true, ref, tau, flags, ctl)``
+    called every sample after the plant step.
     """
-    log_t, log_q, log_qd, log_tau, log_sigma, log_flags = logs
-    ref = np.zeros((3, 2))
-    qs = np.zeros(2)
-    tau = np.zeros(2)
-    hold = np.zeros((3, 2))
-    x = np.zeros(4)
-    hold[2] = plant.q
-    sigma = cs[4]
-    J = plant.arm.base_params()
-    arm = plant.arm.armature()
-    pending = sorted(events, key=lambda e: e[0])
-    for k in range(n):
+    S = ctl.state
+    ev = L.ipos
+
+    def truth():
+        m = plant.true_model
+        S.sigma_true[...] = m.params()
+        S.arm_true[...] = m.armature
+    truth()
+    for k in range(k0, k1):
         t = k * dt
-        while pending and t >= pending[0][0] - 1e-12:
-            plant.set_arm(pending.pop(0)[1])
-            J = plant.arm.base_params()
-        x[:2] = plant.q
-        x[2:] = plant.dq
-        flags = sample_io(k, t, x, cp, cs, rp, fp, rnd, J, arm, ref, qs, hold, tau)
-        applied = plant.step(tau)
-        if k % stride == 0:
-            r = k // stride
-            log_t[r] = t
-            log_q[r] = x[:2]
-            log_qd[r] = ref[0]
-            log_tau[r] = applied
-            log_flags[r] = flags
-            if log_sigma.shape[0] > 0:
-                log_sigma[r] = sigma
+        changed = False
+        while ev[1] < len(events) and t >= events[ev[1]][0] - 1e-12:
+            plant.set_payload(events[ev[1]][1])
+            ev[1] += 1
+            changed = True
+        if changed:
+            truth()
         q = plant.q
-        if not np.all(np.isfinite(q)) or not np.all(np.isfinite(plant.dq)) or np.max(np.abs(q)) > bound:
+        reference_into(ctl._rp, ctl._rtab, t, L.ref)
+        if sensor_read(k, t, q, fp, rnd, L.last_read, L.qs):
+            flags = 64                                     # dropped: actuator keeps the last command
+            L.cmd[:] = L.last_cmd
+        else:
+            flags = ctl.step_with_reference(L.qs, t, L.ref, L.cmd)
+        L.last_cmd[:] = L.cmd
+        actuator_delay(fp, L.ring, ev[0:1], L.cmd, L.tau)
+        applied = np.asarray(plant.step(L.tau), dtype=float)
+        if k % stride == 0:
+            _log(logs, k // stride, t, q, L.ref, applied, S.sigma, flags)
+        for obs in observers:
+            obs(k, t, q, L.ref, applied, flags, ctl)
+        qn, dqn = plant.q, plant.dq
+        if not (np.all(np.isfinite(qn)) and np.all(np.isfinite(dqn))) or np.max(np.abs(qn)) > bound:
             return k + 1, True
-    return n, False
-
-
-class LoopBuffers:
-    """Preallocated log arrays for a run of n samples logged every ``stride``."""
-
-    def __init__(self, n: int, stride: int, log_sigma: bool):
-        m = (n + stride - 1) // stride
-        self.t = np.zeros(m)
-        self.q = np.zeros((m, 2))
-        self.qd = np.zeros((m, 2))
-        self.tau = np.zeros((m, 2))
-        self.sigma = np.zeros((m if log_sigma else 0, 9))
-        self.flags = np.zeros(m, dtype=np.int64)
-
-    def as_tuple(self):
-        return self.t, self.q, self.qd, self.tau, self.sigma, self.flags
-
-
+    return k1, False

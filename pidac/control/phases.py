@@ -1,0 +1,228 @@
+"""The model-free phases of one controller sample, for n joints (compiled kernels).
+
+A sample (Fig. 2 and Fig. 4 of the paper) is composed as
+
+    sense → [model: Λ for the identifier] → identify → [model: M for the DAC, feedforward] → act
+
+where the bracketed steps evaluate the robot model (compiled for the paper's arm in
+:mod:`pidac.control.paper_step`, or any :class:`~pidac.models.protocol.RobotModel` from Python
+in :class:`pidac.control.controller.Controller`) and the rest is here:
+
+:func:`sense`
+  1. encoder: θ_m = quantize(θ_sensor)                               (Table 1 resolution)
+  2. input check on the raw reading: a non-finite reading, one outside ±``angle_limit``, or a
+     jump larger than ``glitch_threshold`` in one sample holds the previous torque and raises
+     a flag (the blocks are not fed the bad value). After ``glitch_resync`` consecutive jumps
+     that agree with each other (a new level inside the range), the level is accepted (flag
+     ``RESYNC``) and the differentiators restart there: a frozen encoder that thaws is a real jump.
+  3. ESDS twice: θ̇_e = x2 of stage 1 fed θ_m; θ̈_e = x2 of stage 2 fed θ̇_e   (Eq. 2-3)
+  4. e = θ_d - θ_m, ė = θ̇_d - θ̇_e
+:func:`identification_signals`
+  Λ's inputs: (θ_m, θ̇_e, θ̈_e) as the paper, or the 4th-order state-variable filter F on θ_m
+  and on τ(k-1) (``signals = "svf"``), and the torque the identifier fits,
+  τ_id = τ(k-1) - Ia_known θ̈ (the armature the controller knows is not in Λ).
+:func:`act`
+  7. PID (with ESDS ė) plus the optional identified feedforward; for PID-DAC the feedforward is
+     added outside the DAC memory (the memory holds τ(k-1) - ff(k-1)), else the memory
+     integrates it
+  8. Eq. 1 under the chosen reading (:func:`pidac.blocks.dac.dac_compose`)
+  9. a non-finite torque holds the previous one (flagged) and leaves no trace in the blocks'
+     memory; saturation to ``torque_limit`` with conditional-integration anti-windup (flagged)
+"""
+from __future__ import annotations
+
+import math
+
+from .._jit import njit
+from ..blocks.dac import dac_compose
+from ..blocks.encoder import quantize_into
+from ..blocks.esds import esds_reset, esds_step
+from ..blocks.filters import lpf_step, svf_reset, svf_step
+from ..blocks.online_id import I
+from ..blocks.pid import pid_step
+from .layout import MISC, C, W
+
+__all__ = ["sense", "identification_signals", "combine_static_columns", "act"]
+
+_NONFINITE_INPUT, _GLITCH, _SATURATED, _NONFINITE_OUTPUT, _RESYNC = 1, 2, 8, 16, 128
+
+
+@njit
+def sense(P, S, q_sensor, t, ref, tau_out):
+    """Steps 1-4; returns (flags, ok, just_started). When not ok, tau_out holds τ(k-1)."""
+    cfg, ms, wk = P.cfg, S.misc, S.work
+    n = q_sensor.shape[0]
+    flags = 0
+    qm = wk[W.QM]
+    bad = 0
+    thr = cfg[C.GLITCH_THRESHOLD]
+    finite = True
+    outside = False
+    for j in range(n):
+        if not math.isfinite(q_sensor[j]):
+            finite = False
+        elif abs(q_sensor[j]) > cfg[C.ANGLE_LIMIT]:
+            outside = True
+    if not finite:
+        bad = _NONFINITE_INPUT
+        ms[MISC.N_GLITCH] = 0.0
+    elif outside:
+        bad = _GLITCH              # outside the arm's range: a sensor fault, however long it lasts
+        ms[MISC.N_GLITCH] = 0.0
+    else:
+        quantize_into(q_sensor, cfg[C.ENCODER_RESOLUTION], cfg[C.ENCODER_ROUNDING] != 0.0, qm)
+        jump = False
+        if ms[MISC.INIT] != 0.0:
+            for j in range(n):
+                if abs(qm[j] - S.q_prev[j]) > thr:
+                    jump = True
+        if jump:
+            # count it towards a re-sync only while the jumped readings agree with each other
+            agree = ms[MISC.N_GLITCH] > 0.0
+            for j in range(n):
+                if abs(qm[j] - S.cand[j]) > thr:
+                    agree = False
+            ms[MISC.N_GLITCH] = ms[MISC.N_GLITCH] + 1.0 if agree else 1.0
+            for j in range(n):
+                S.cand[j] = qm[j]
+            if ms[MISC.N_GLITCH] >= cfg[C.GLITCH_RESYNC]:
+                ms[MISC.INIT] = 0.0   # persistent jump: accept the new level, restart the ESDS there
+                flags |= _RESYNC
+            else:
+                bad = _GLITCH
+    if bad != 0:
+        for j in range(n):
+            tau_out[j] = S.mem[0, j]
+        return bad, False, False
+    ms[MISC.N_GLITCH] = 0.0
+    just_started = ms[MISC.INIT] == 0.0
+    e, de = wk[W.E], wk[W.DE]
+    if just_started:
+        for j in range(n):
+            e[j] = 0.0
+        esds_reset(S.esds_v, qm, e)
+        esds_reset(S.esds_a, e, e)
+        ms[MISC.INIT] = 1.0
+        if P.idc[I.SIGNALS] != 0.0:
+            svf_reset(S.svf[0:n], qm)
+    for j in range(n):
+        S.q_prev[j] = qm[j]
+    vel, acc = wk[W.VEL], wk[W.ACC]
+    esds_step(P.esds_v, S.esds_v, qm, vel)
+    esds_step(P.esds_a, S.esds_a, vel, acc)
+    for j in range(n):
+        e[j] = ref[0, j] - qm[j]
+        de[j] = ref[1, j] - vel[j]
+    return flags, True, just_started
+
+
+@njit
+def identification_signals(P, S):
+    """Λ's inputs into work rows QF, DQF, DDQF (θ, θ̇, θ̈ to evaluate Λ at), τ_id into TAU_ID,
+    max|θ̈| into misc AMAX. With ``signals = "svf"`` this steps the filter channels of θ_m and τ(k-1)."""
+    wk = S.work
+    n = wk.shape[1]
+    qf, dqf, ddqf, tau_id = wk[W.QF], wk[W.DQF], wk[W.DDQF], wk[W.TAU_ID]
+    amax = 0.0
+    if P.idc[I.SIGNALS] == 0.0:
+        qm, vel, acc = wk[W.QM], wk[W.VEL], wk[W.ACC]
+        for j in range(n):
+            qf[j], dqf[j], ddqf[j] = qm[j], vel[j], acc[j]
+            amax = max(amax, abs(acc[j]))
+            tau_id[j] = S.mem[0, j] - P.armature[j] * acc[j]
+    else:
+        uin = wk[W.UIN]
+        svf_step(P.svf_A, P.svf_B, S.svf[0:n], wk[W.QM])
+        for j in range(n):
+            uin[j] = S.mem[0, j]
+        svf_step(P.svf_A, P.svf_B, S.svf[n:2 * n], uin)
+        for j in range(n):
+            qf[j], dqf[j], ddqf[j] = S.svf[j, 0], S.svf[j, 1], S.svf[j, 2]
+            amax = max(amax, abs(S.svf[j, 2]))
+            tau_id[j] = S.svf[n + j, 0] - P.armature[j] * S.svf[j, 2]
+    S.misc[MISC.AMAX] = amax
+
+
+@njit
+def combine_static_columns(P, S, Ys_raw, Ys_filt):
+    """``filter_columns``: Λ ← Λ - Ys(Fθ, Fθ̇) + F[Ys(θ_m, θ̇_e)], i.e. the gravity and Coulomb
+    columns filtered as columns (as τ is), the rest evaluated at the filtered signals."""
+    n, p = S.Lam.shape
+    z = S.svf
+    for a in range(n):
+        for k in range(p):
+            c = 2 * n + a * p + k
+            z0, z1, z2, z3 = z[c, 0], z[c, 1], z[c, 2], z[c, 3]
+            u = Ys_raw[a, k]
+            for i in range(4):
+                z[c, i] = (P.svf_A[i, 0] * z0 + P.svf_A[i, 1] * z1 + P.svf_A[i, 2] * z2
+                           + P.svf_A[i, 3] * z3 + P.svf_B[i] * u)
+            S.Lam[a, k] = S.Lam[a, k] - Ys_filt[a, k] + z[c, 0]
+
+
+@njit
+def act(P, S, ref, have_ff, tau_out):
+    """Steps 7-9 (module docstring); S.M holds M for the DAC term, work row FF the feedforward.
+    Writes the torque into tau_out (n,) and returns the fault bits."""
+    cfg, wk, mem = P.cfg, S.work, S.mem
+    n = tau_out.shape[0]
+    flags = 0
+    I_, e = S.integral, wk[W.E]
+    u, iold, ffv, tau = wk[W.U], wk[W.IOLD], wk[W.FF], wk[W.TAU]
+    for j in range(n):
+        iold[j] = I_[j]
+    pid_step(P.pid, I_, e, wk[W.DE], u)
+    for j in range(n):
+        wk[W.SAVE_Z, j] = S.lpf[j]
+        wk[W.SAVE_V, j] = mem[1, j]
+        wk[W.SAVE_D, j] = mem[2, j]
+    lpf_pos = int(cfg[C.LPF_POSITION])
+    if cfg[C.KIND] == 0.0:
+        if have_ff:
+            for j in range(n):
+                u[j] += ffv[j]
+        for j in range(n):
+            mem[1, j] = u[j]
+        if lpf_pos == 1:
+            lpf_step(P.lpf, S.lpf, u, tau)
+        else:
+            for j in range(n):
+                tau[j] = u[j]
+    else:
+        m0 = wk[W.MEM0]                    # τ_applied(k-1), put back after Eq. 1
+        for j in range(n):
+            m0[j] = mem[0, j]
+            if have_ff:
+                mem[0, j] -= S.ff_prev[j]
+        dac_compose(int(cfg[C.MEMORY]), lpf_pos, S.M, ref[2], wk[W.ACC], u, P.lpf, S.lpf, mem,
+                    wk[W.TMP0:W.TMP0 + 2], tau)
+        for j in range(n):
+            mem[0, j] = m0[j]
+        if have_ff:
+            for j in range(n):
+                tau[j] += ffv[j]
+    finite = True
+    for j in range(n):
+        if not math.isfinite(tau[j]):
+            finite = False
+    if not finite:
+        for j in range(n):
+            tau[j] = mem[0, j]
+            I_[j] = iold[j]
+            S.lpf[j] = wk[W.SAVE_Z, j]
+            mem[1, j] = wk[W.SAVE_V, j]
+            mem[2, j] = wk[W.SAVE_D, j]
+        flags |= _NONFINITE_OUTPUT
+    elif have_ff:
+        for j in range(n):
+            S.ff_prev[j] = ffv[j]
+    for j in range(n):
+        if tau[j] > P.tlim[j] or tau[j] < -P.tlim[j]:
+            tau[j] = P.tlim[j] if tau[j] > 0.0 else -P.tlim[j]
+            flags |= _SATURATED
+            if e[j] * tau[j] > 0.0:
+                I_[j] = iold[j]       # conditional integration: do not wind up into the limit
+    for j in range(n):
+        mem[0, j] = tau[j]
+        tau_out[j] = tau[j]
+    return flags

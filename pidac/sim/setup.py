@@ -1,0 +1,121 @@
+"""One set-up for every run of a scenario: model, controller, plant, reference, faults, events.
+
+:func:`setup_run` is what :func:`pidac.simulate`, the soak and the studies' replays start from;
+:func:`controller_from_scenario` and :func:`make_plant` give the controller or the plant alone
+(``pidac.Controller.from_scenario``, ``pidac.plants.make_plant``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..control.controller import Controller
+from .faults import fault_pack
+from .scenario import Scenario, ScenarioError, load_scenario
+from .trajectory import TrajectoryError, check_table, load_samples, table_from_callable
+
+__all__ = ["Run", "setup_run", "controller_from_scenario", "make_plant", "resolve"]
+
+
+def resolve(scenario) -> Scenario:
+    """A Scenario from a Scenario, a built-in name or a TOML path."""
+    return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+
+
+def _n_samples(sc: Scenario) -> int:
+    s = sc.simulation
+    return max(1, int(round(s.t_end / s.dt)))
+
+
+def reference_table(sc: Scenario, reference, n_samples: int):
+    """The reference as the controller takes it: the scenario's config, or a table."""
+    n, dt = sc.arm.n, sc.simulation.dt
+    try:
+        if reference is not None:
+            if callable(reference):
+                return table_from_callable(reference, n, dt, n_samples)
+            return check_table(reference, n, n_samples)
+        r = sc.reference
+        if r.kind == "samples":
+            return load_samples(Path(r.file), n, dt, n_samples)
+    except TrajectoryError as e:
+        raise ScenarioError(str(e)) from None
+    return r.runtime()
+
+
+def controller_from_scenario(scenario, *, reference=None) -> Controller:
+    """The controller a scenario describes, with its reference inside."""
+    sc = resolve(scenario)
+    ref = reference_table(sc, reference, _n_samples(sc))
+    try:
+        return Controller(sc.controller.runtime(), sc.arm.runtime(), dt=sc.simulation.dt, reference=ref)
+    except ValueError as e:
+        raise ScenarioError(f"{sc.name}: {e}") from None
+
+
+def make_plant(scenario):
+    """The plant a scenario describes (``simulation.plant``), at rest at the initial angle."""
+    sc = resolve(scenario)
+    s, arm = sc.simulation, sc.arm.runtime()
+    if s.plant == "native":
+        from ..plants.native import NativePlant
+        pl = NativePlant(arm, dt=s.dt, substeps=s.substeps, friction=s.friction, friction_eps=s.friction_eps)
+    else:
+        from ..plants.mujoco import MujocoPlant
+        pl = MujocoPlant(arm, dt=s.dt, substeps=s.substeps, friction=s.friction,
+                         friction_eps=s.friction_eps, integrator=s.mujoco_integrator)
+    pl.reset(s.initial_angle, np.zeros(arm.n))
+    return pl
+
+
+@dataclass
+class Run:
+    """Everything one run needs, built and validated (no loop has started)."""
+    scenario: Scenario
+    n_samples: int
+    controller: Controller
+    arms: list                    # the true arm before the first payload event and after each
+    events: list                  # [(t, payload mass)]
+    fp: np.ndarray                # fault pack
+    rnd: np.ndarray               # seeded fault draws
+    x0: np.ndarray                # [θ(0), θ̇(0)]
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return self.controller.n
+
+
+def _check_friction_step(sc: Scenario, arms) -> None:
+    s = sc.simulation
+    if s.plant == "native" and s.friction == "tanh":
+        from ..plants.native import min_friction_eps
+        h = s.dt / s.substeps
+        need = max(min_friction_eps(a, h) for a in arms)
+        if s.friction_eps < need:
+            raise ScenarioError(f"simulation.friction_eps: {s.friction_eps:g} rad/s is too stiff for RK4 "
+                                f"sub-steps of {h:g} s (needs >= {need:.2g}, or more substeps)")
+
+
+def setup_run(scenario, *, reference=None) -> Run:
+    """A validated, packed run of ``scenario`` (a Scenario, name or path)."""
+    sc = resolve(scenario)
+    s = sc.simulation
+    n_samples = _n_samples(sc)
+    ctl = controller_from_scenario(sc, reference=reference)
+    arm = sc.arm.runtime()
+    arms = [arm] + [arm.with_payload(p.mp) for p in sc.payload]
+    _check_friction_step(sc, arms)
+    f = sc.faults.runtime()
+    if f.any_random() and n_samples * (3 + 2 * arm.n) * 8 > 2e9:
+        raise ScenarioError(f"faults: {n_samples} samples of seeded fault data would need "
+                            f"{n_samples * (3 + 2 * arm.n) * 8 / 1e9:.1f} GB; shorten simulation.t_end")
+    fp, rnd = fault_pack(f, n_samples, arm.n, s.seed)
+    x0 = np.zeros(2 * arm.n)
+    x0[:arm.n] = s.initial_angle
+    if s.initial_perturbation > 0:
+        x0[:arm.n] += np.random.default_rng([s.seed, 2]).uniform(-1, 1, arm.n) * s.initial_perturbation
+    return Run(scenario=sc, n_samples=n_samples, controller=ctl, arms=arms,
+               events=[(p.t, p.mp) for p in sc.payload], fp=fp, rnd=rnd, x0=x0)
