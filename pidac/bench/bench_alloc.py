@@ -35,33 +35,26 @@ def _counts(ns=(100, 7500)) -> dict:
     import numpy as np
     from numba.core.runtime import rtsys
 
-    from pidac.models.paper_arm import FRICTION_CODES
-    from pidac.sim.loop import LoopBuffers, run_native
     from pidac.sim.scenario import load_scenario
-    from pidac.sim.simulate import build_run
+    from pidac.sim.setup import setup_run
+    from pidac.sim.simulate import Execution
     sc = load_scenario(SCENARIO)
-    s = sc.simulation
     out = {}
     for warm in (True, False):
         for n in ns:
-            cparams, cp, cs, rp, fp, rnd, arms = build_run(sc, n)
-            ev_t = np.array([p.t for p in sc.payload], dtype=float)
-            ev_J = np.array([a.base_params() for a in arms])
-            buf = LoopBuffers(n, 1, True)
-            args = (cp, cs, rp, fp, rnd, ev_t, ev_J, sc.arm.armature(), np.full(2, np.inf),
-                    FRICTION_CODES[s.friction], s.friction_eps, s.dt, s.substeps, np.zeros(4), n,
-                    s.bound, 1, *buf.as_tuple())
+            run = setup_run(sc.with_(simulation={"t_end": n * sc.simulation.dt}))
+            ex = Execution(run, stride=1, log_sigma=True)
             if warm:
-                run_native(*args)
+                ex.advance(n)
                 continue
             a0 = rtsys.get_allocation_stats()
             tracemalloc.start()
             base = tracemalloc.get_traced_memory()[0]
-            done, div = run_native(*args)
+            ex.advance(n)
             peak = tracemalloc.get_traced_memory()[1] - base
             tracemalloc.stop()
             a1 = rtsys.get_allocation_stats()
-            out[n] = {"samples": int(done), "nrt_alloc": a1.alloc - a0.alloc,
+            out[n] = {"samples": int(ex.done), "nrt_alloc": a1.alloc - a0.alloc,
                       "nrt_free": a1.free - a0.free, "tracemalloc_peak_bytes": int(peak)}
     return out
 

@@ -4,9 +4,9 @@ DAC (Eq. 1), RLS (Eq. 10-11), 4 Hz low-pass, input and output checks.
 Side by side in one run, on the angles of a real closed-loop run of ``fig8-pidac-si-vertical``
 (so the RLS, the glitch checks and the ESDS see realistic signals):
 
-- ``step_python``: :meth:`pidac.control.controller.Controller.step` (the public API, with its copies);
-- ``step_stepper``: ``Controller.step(..., out=buf)`` (no copy of the torque: the 2 ms-loop use);
-- ``step_loop``: :func:`pidac.control.controller.controller_step` inside a compiled loop, per sample,
+- ``step_python``: :meth:`pidac.Controller.step` (the public API, reference inside, a new array);
+- ``step_stepper``: ``Controller.step(q, t, out=buf)`` (no allocation: the 2 ms-loop use);
+- ``step_loop``: :func:`pidac.control.paper_step.paper_step_arrays` inside a compiled loop, per sample,
   the reference θ_d, θ̇_d, θ̈_d evaluated each sample as in the closed loop.
 
 Run standalone: ``python -m pidac.bench.bench_controller [--quick] [--json FILE]``.
@@ -25,69 +25,63 @@ SCENARIO = "fig8-pidac-si-vertical"
 
 def _loop_kernel():
     from pidac._jit import njit
-    from pidac.control.controller import controller_step
     from pidac.blocks.reference import reference_into
+    from pidac.control.paper_step import paper_step_arrays
 
     @njit
-    def replay(cp, cs, rp, q, dt, Jt, at):
+    def replay(P, S, rp, rtab, q, dt):
+        """The controller alone over recorded angles, as the closed loop calls it."""
+        cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec = P
+        esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc = S
         ref = np.zeros((3, 2))
         qs = np.zeros(2)
         out = np.zeros(2)
         f = 0
         for k in range(q.shape[0]):
             t = k * dt
-            reference_into(rp, t, ref)
+            reference_into(rp, rtab, t, ref)
             qs[0] = q[k, 0]
             qs[1] = q[k, 1]
-            f |= controller_step(cp, cs, qs, t, ref, Jt, at, out)
+            f |= paper_step_arrays(cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, esds, sigma, Pc, rls_w, svf,
+                                   id_ms, ms, wk, regs, M, psc, qs, t, ref, out)
         return f
     return replay
 
 
 def measure(quick: bool = False) -> dict:
     import pidac
-    from pidac.control.controller import Controller
-    from pidac.blocks.reference import reference_into
     from pidac.sim.scenario import load_scenario
-    from pidac.sim.simulate import build_run
     reps = 7 if quick else 31
     sc = load_scenario(SCENARIO)
     t_end = 3.0 if quick else sc.simulation.t_end
     res = pidac.simulate(sc, t_end=t_end)
     q = np.ascontiguousarray(res.theta)
     n, dt = q.shape[0], sc.simulation.dt
-    cparams, cp, cs, rp, *_ = build_run(sc, n)
-    J, arm = sc.arm.base_params(), sc.arm.armature()
     replay = _loop_kernel()
-
     m = min(n, 500)
-    refs = []
-    for k in range(m):
-        r = np.zeros((3, 2))
-        reference_into(rp, k * dt, r)
-        refs.append(r)
-    samples = [(np.ascontiguousarray(q[k]), k * dt, refs[k]) for k in range(m)]
+    samples = [(np.ascontiguousarray(q[k]), k * dt) for k in range(m)]
 
     # fresh controllers (restart at t = 0 each repetition), built before the timing
-    pool_py = [Controller(cparams) for _ in range(reps + 1)]
-    pool_st = [Controller(cparams) for _ in range(reps + 1)]
-    pool_cs = [cparams.fresh_state() for _ in range(reps + 1)]
+    pool_py = [pidac.Controller.from_scenario(sc) for _ in range(reps + 1)]
+    pool_out = [pidac.Controller.from_scenario(sc) for _ in range(reps + 1)]
+    pool_loop = [pidac.Controller.from_scenario(sc) for _ in range(reps + 1)]
 
     def py_steps():
         step = pool_py.pop().step
-        for qk, t, r in samples:
-            step(qk, t, r)
+        for qk, t in samples:
+            step(qk, t)
 
-    def stepper_steps():
-        step = pool_st.pop().step
+    def out_steps():
+        step = pool_out.pop().step
         buf = np.zeros(2)
-        for qk, t, r in samples:
-            step(qk, t, r, buf)
+        for qk, t in samples:
+            step(qk, t, buf)
 
     def loop_steps():
-        replay(cp, pool_cs.pop(), rp, q, dt, J, arm)
+        c = pool_loop.pop()
+        replay(c.params, c.state, c._rp, c._rtab, q, dt)
 
-    r = interleaved({"step_python": (py_steps, m), "step_stepper": (stepper_steps, m),
+    r = interleaved({"step_python": (py_steps, m), "step_stepper": (out_steps, m),
                      "step_loop": (loop_steps, n)}, reps)
     us = lambda s: s * 1e6  # noqa: E731
     out = {

@@ -52,26 +52,20 @@ def tanh_bound_holds(n: int = 2_000_000) -> bool:
 
 
 def _prepared_loop(sc):
-    """A zero-argument callable running the compiled loop on freshly packed state."""
-    from pidac.models.paper_arm import FRICTION_CODES
-    from pidac.sim.loop import LoopBuffers, run_native
-    from pidac.sim.simulate import build_run
+    """A callable running the compiled loop on a freshly set-up run (set-up outside the timing)."""
+    from pidac.sim.setup import setup_run
+    from pidac.sim.simulate import Execution
     s = sc.simulation
-    n = int(round(s.t_end / s.dt))
-    cparams, cp, _cs, rp, fp, rnd, arms = build_run(sc, n)
-    ev_t = np.array([p.t for p in sc.payload], dtype=float)
-    ev_J = np.array([a.base_params() for a in arms])
-    lim = np.full(2, np.inf)
-    arm = sc.arm.armature()
-    fmode = FRICTION_CODES[s.friction]
 
-    def run(cs=None):
-        cs = cparams.fresh_state() if cs is None else cs
-        buf = LoopBuffers(n, s.log_stride, cparams.ident.enabled)
-        x = np.zeros(4)
-        return run_native(cp, cs, rp, fp, rnd, ev_t, ev_J, arm, lim, fmode, s.friction_eps, s.dt,
-                          s.substeps, x, n, s.bound, s.log_stride, *buf.as_tuple())
-    return run, cparams, n
+    def prepare():
+        run = setup_run(sc)
+        return Execution(run, stride=s.log_stride, log_sigma=sc.controller.identification.enabled), run.n_samples
+
+    def run(prepared=None):
+        ex, n = prepare() if prepared is None else prepared
+        ex.advance(n)
+        return ex.done, ex.diverged
+    return run, prepare, int(round(s.t_end / s.dt))
 
 
 def measure(quick: bool = False) -> dict:
@@ -82,10 +76,10 @@ def measure(quick: bool = False) -> dict:
     t_end = 3.0 if quick else sc.simulation.t_end
     sc = sc.with_(simulation={"t_end": t_end})
     outer, inner = (2, 3) if quick else (5, 6)
-    run, cparams, n = _prepared_loop(sc)
+    run, prepare, n = _prepared_loop(sc)
     pidac.simulate(sc)
     run()
-    mujoco_step_time(sc.arm, t_end=0.1)
+    mujoco_step_time(sc.arm.runtime(), t_end=0.1)
     from pidac.sim.batch import blas_threads_limited
     T = {"simulate": [], "simulate_blas1": [], "loop": [], "mujoco_rk4": [], "mujoco_euler": []}
     clock = time.perf_counter
@@ -100,12 +94,12 @@ def measure(quick: bool = False) -> dict:
                 pidac.simulate(sc)
                 T["simulate_blas1"].append(clock() - t0)
         for _ in range(inner):
-            cs = cparams.fresh_state()
+            prepared = prepare()
             t0 = clock()
-            run(cs)
+            run(prepared)
             T["loop"].append(clock() - t0)
         for integ, key in (("RK4", "mujoco_rk4"), ("Euler", "mujoco_euler")):
-            T[key].append(mujoco_step_time(sc.arm, t_end=t_end, dt=sc.simulation.dt,
+            T[key].append(mujoco_step_time(sc.arm.runtime(), t_end=t_end, dt=sc.simulation.dt,
                                            substeps=sc.simulation.substeps, integrator=integ))
     st = {k: stats(v) for k, v in T.items()}
     ms = lambda k: st[k]["median"] * 1e3  # noqa: E731

@@ -22,7 +22,7 @@ from ..blocks.reference import ReferenceConfig, pack_reference, reference_into
 from ..models.paper_arm import ArmParams
 from .config import ControllerConfig
 from .flags import Flag
-from .layout import MISC, C, CtlParams, W, flatten, fresh_state, pack_config
+from .layout import JV, MISC, PS, PV, RG, C, CtlParams, W, flatten, fresh_state, pack_config
 from .paper_step import paper_step, paper_step_flat
 from .phases import act, combine_static_columns, identification_signals, sense
 
@@ -45,17 +45,20 @@ def pack_params(cfg: ControllerConfig, model, dt: float) -> CtlParams:
     n = model.n
     cfg.check_joints(n)
     sig_nom = np.asarray(model.params(), dtype=float)
-    tl = np.full(n, np.inf) if cfg.torque_limit is None else np.asarray(cfg.torque_limit, float)
-    fidx = np.asarray(model.friction_index, dtype=float).reshape(n, 2)
-    fmask = np.zeros(sig_nom.size)
-    fmask[np.asarray(model.friction_index, dtype=int).ravel()] = 1.0
-    idc = cfg.identification
-    A, B = idc.svf(dt).matrices()
-    return CtlParams(cfg=pack_config(cfg), idc=idc.pack(), esds_v=cfg.esds_params(1, dt).pack(n),
+    fidx = np.asarray(model.friction_index, dtype=int).reshape(n, 2)
+    pvec = np.zeros((len(PV), sig_nom.size))
+    pvec[PV.NOM] = sig_nom
+    pvec[PV.SIG0] = cfg.identification.initial_sigma(sig_nom)
+    pvec[PV.PDIR] = np.asarray(model.payload_direction(), dtype=float)
+    pvec[PV.FMASK, fidx.ravel()] = 1.0
+    jvec = np.zeros((len(JV), n))
+    jvec[JV.ARM] = _known_armature(cfg, model)
+    jvec[JV.TLIM] = np.inf if cfg.torque_limit is None else np.asarray(cfg.torque_limit, float)
+    jvec[JV.FVISC], jvec[JV.FCOUL] = fidx[:, 0], fidx[:, 1]
+    A, B = cfg.identification.svf(dt).matrices()
+    return CtlParams(cfg=pack_config(cfg), idc=cfg.identification.pack(), esds_v=cfg.esds_params(1, dt).pack(n),
                      esds_a=cfg.esds_params(2, dt).pack(n), pid=cfg.pid_params(dt).pack(n),
-                     lpf=cfg.lpf_params(dt).pack(), svf_A=A, svf_B=B, sigma_nom=sig_nom,
-                     sigma0=idc.initial_sigma(sig_nom), armature=_known_armature(cfg, model), tlim=tl,
-                     pdir=np.asarray(model.payload_direction(), dtype=float), fmask=fmask, fidx=fidx)
+                     lpf=cfg.lpf_params(dt).pack(), svf=np.vstack([A, B]), pvec=pvec, jvec=jvec)
 
 
 class Controller:
@@ -83,10 +86,10 @@ class Controller:
         self._compiled = isinstance(model, ArmParams)
         self._rp, self._rtab = _pack_any_reference(reference, self.n, self.dt)
         params = pack_params(config, model, self.dt)
-        p = params.sigma_nom.size
+        p = params.pvec.shape[1]
         self._p = p
         self._pb, self.params, self._lp = flatten(params)
-        self._sb, self.state, self._ls = flatten(fresh_state(self.n, p, params.sigma0, config.identification.p0))
+        self._sb, self.state, self._ls = flatten(fresh_state(self.n, p, params.pvec[PV.SIG0], config.identification.p0))
         self._dims = np.array([self.n, p, self.state.svf.shape[0], self.state.work.shape[0]], dtype=np.int64)
         self._tau = np.zeros(self.n)
         self._flags = 0
@@ -125,7 +128,7 @@ class Controller:
     @property
     def regressor(self) -> np.ndarray:
         """Λ of the last identification sample (a copy)."""
-        return self.state.Lam.copy()
+        return self.state.regs[RG.LAM].copy()
 
     @property
     def tau_identified(self) -> np.ndarray:
@@ -134,10 +137,12 @@ class Controller:
 
     def reset(self) -> None:
         """Back to the state at construction (estimates, filters, memory, flags)."""
-        fresh = fresh_state(self.n, self._p, self.params.sigma0, self.config.identification.p0)
+        keep_sigma, keep_arm = self.state.psc[PS.TRUE].copy(), self.state.work[W.ARM_TRUE].copy()
+        fresh = fresh_state(self.n, self._p, self.params.pvec[PV.SIG0], self.config.identification.p0)
         for v, a in zip(self.state, fresh):
-            if v is not self.state.sigma_true and v is not self.state.arm_true:
-                v[...] = a
+            v[...] = a
+        self.state.psc[PS.TRUE] = keep_sigma           # what the simulation's oracle sees
+        self.state.work[W.ARM_TRUE] = keep_arm
         self._flags = 0
 
     # ---- one sample
@@ -162,8 +167,9 @@ class Controller:
             self._flags = int(self._fn(self._pb, self._lp, self._sb, self._ls, self._dims, self._rp,
                                        self._rtab, q, t, buf))
         else:
-            reference_into(self._rp, self._rtab, t, self.state.ref)
-            self._flags = self.step_with_reference(q, t, self.state.ref, buf)
+            ref = self.state.work[W.REF0:W.REF0 + 3]
+            reference_into(self._rp, self._rtab, t, ref)
+            self._flags = self.step_with_reference(q, t, ref, buf)
         return buf.copy() if out is None else out
 
     def step_with_reference(self, q, t: float, ref, out) -> int:
@@ -172,18 +178,23 @@ class Controller:
         P, S, model = self.params, self.state, self.model
         if self._compiled:
             return int(paper_step(P, S, q, t, ref, out))
-        flags, ok, just_started = sense(P, S, q, t, ref, out)
+        svf_on = P.idc[I.SIGNALS] != 0.0
+        wk, Lam = S.work, S.regs[RG.LAM]
+        flags, ok, just_started = sense(P.cfg, svf_on, P.esds_v, P.esds_a, S.esds[0], S.esds[1], S.misc, wk,
+                                        S.svf, q, ref, out)
         if not ok:
             return int(flags)
-        wk = S.work
         if P.idc[I.ENABLED] != 0.0:
-            identification_signals(P, S)
-            S.Lam[...] = model.regressor(wk[W.QF], wk[W.DQF], wk[W.DDQF])
-            if P.idc[I.SIGNALS] != 0.0 and P.idc[I.FILTER_COLUMNS] != 0.0:
-                combine_static_columns(P, S, np.ascontiguousarray(model.static_regressor(wk[W.QM], wk[W.VEL])),
-                                       np.ascontiguousarray(model.static_regressor(wk[W.QF], wk[W.DQF])))
-            f, updated = online_update(P.idc, S.sigma, S.P, S.rls_w, S.Lam, wk[W.TAU_ID], S.id_ms,
-                                       P.sigma0, P.pdir, P.fmask, t, not just_started, S.misc[MISC.AMAX])
+            A, B = P.svf[0:4], P.svf[4]
+            identification_signals(svf_on, A, B, P.jvec[JV.ARM], wk, S.svf, S.misc)
+            Lam[...] = model.regressor(wk[W.QF], wk[W.DQF], wk[W.DDQF])
+            if svf_on and P.idc[I.FILTER_COLUMNS] != 0.0:
+                S.regs[RG.YS] = model.static_regressor(wk[W.QM], wk[W.VEL])
+                S.regs[RG.YS_F] = model.static_regressor(wk[W.QF], wk[W.DQF])
+                combine_static_columns(A, B, Lam, S.svf, S.regs[RG.YS], S.regs[RG.YS_F])
+            f, updated = online_update(P.idc, S.sigma, S.P, S.rls_w, Lam, wk[W.TAU_ID], S.id_ms,
+                                       P.pvec[PV.SIG0], P.pvec[PV.PDIR], P.pvec[PV.FMASK], t,
+                                       not just_started, S.misc[MISC.AMAX])
             flags |= f
             if updated and P.idc[I.PROJECTION] != 0.0:
                 Pc = S.P if P.idc[I.PROJECTION] >= 2.0 else None
@@ -193,16 +204,16 @@ class Controller:
             self._feedforward(ref)
         if P.cfg[C.KIND] != 0.0:
             flags |= self._mass()
-        return int(flags | act(P, S, ref, have_ff, out))
+        return int(flags | act(P.cfg, P.pid, P.lpf, P.jvec[JV.TLIM], wk, S.M, ref, have_ff, out))
 
     def _feedforward(self, ref) -> None:
         P, S = self.params, self.state
         at = S.work[W.QM] if P.cfg[C.FEEDFORWARD_AT] != 0.0 else ref[0]
         ff = np.asarray(self.model.gravity(at.copy(), S.sigma), dtype=float)
         if P.cfg[C.FEEDFORWARD] == 2.0:
-            fi = P.fidx.astype(int)
+            fv, fc = P.jvec[JV.FVISC].astype(int), P.jvec[JV.FCOUL].astype(int)
             v = ref[1]
-            ff = ff + S.sigma[fi[:, 0]] * v + S.sigma[fi[:, 1]] * np.sign(v)
+            ff = ff + S.sigma[fv] * v + S.sigma[fc] * np.sign(v)
         S.work[W.FF] = ff
 
     def _mass(self) -> int:
@@ -211,25 +222,25 @@ class Controller:
         src = int(P.cfg[C.MASS_MATRIX])
         qm = S.work[W.QM].copy()
         flags = 0
-        arm = P.armature
+        arm, nom = P.jvec[JV.ARM], P.pvec[PV.NOM]
         if src == 3:
             S.M[...] = 0.0
             return 0
         if src == 0:
-            sig = P.sigma_nom
+            sig = nom
         elif src == 1:
             sig = S.sigma.copy()
             if not np.all(np.isfinite(sig)):
-                flags, sig = 4, P.sigma_nom
+                flags, sig = 4, nom
             elif not model.mass_is_pd(sig, qm):
                 flags = 4
                 fb = int(P.cfg[C.MHAT_FALLBACK])
                 if fb == 1:
                     sig = model.project(sig, None, jmin=P.idc[I.JMIN], margin=P.idc[I.MARGIN])
                 elif fb == 2:
-                    sig = P.sigma_nom
+                    sig = nom
         else:
-            sig, arm = S.sigma_true, S.arm_true
+            sig, arm = S.psc[PS.TRUE], S.work[W.ARM_TRUE]
         M = np.asarray(model.inertia(qm, sig), dtype=float) + np.diag(arm)
         if src == 4:
             M = M * P.cfg[C.MASS_SCALE]

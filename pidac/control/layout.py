@@ -1,7 +1,9 @@
 """The controller's packed parameters and state: named tuples of arrays, sized for n joints, p parameters.
 
 The compiled kernels take :class:`CtlParams` (read-only) and :class:`CtlState` (updated in
-place) and address them by field name; the scalar options are one float array ``cfg`` whose
+place); the entry kernel unpacks them once and hands each phase the arrays it needs (a numba
+tuple passed on to another function costs a reference-count update per member, which at this
+size is more than the controller's arithmetic). The scalar options are one float array ``cfg`` whose
 indices :class:`C` are generated from the declared options, so adding an option to
 :class:`~pidac.control.config.ControllerConfig` needs no index written by hand.
 
@@ -19,7 +21,8 @@ from ..blocks.online_id import ID_STATE
 from ..params import code
 from .config import ControllerConfig
 
-__all__ = ["CtlParams", "CtlState", "C", "W", "MISC", "pack_config", "fresh_state", "flatten"]
+__all__ = ["CtlParams", "CtlState", "C", "W", "MISC", "PV", "JV", "RG", "PS", "pack_config", "fresh_state",
+           "flatten"]
 
 # Scalar options the kernels read, in this order (all from ControllerConfig).
 _SCALARS = ("kind", "mass_matrix", "mass_scale", "mhat_fallback", "memory", "lpf_position",
@@ -27,12 +30,25 @@ _SCALARS = ("kind", "mass_matrix", "mass_scale", "mhat_fallback", "memory", "lpf
             "encoder_rounding", "feedforward_at")
 #: indices into ``cfg``
 C = enum.IntEnum("C", [(k.upper(), i) for i, k in enumerate(_SCALARS)])
-#: rows of the (W_ROWS, n) workspace
+#: rows of the (len(W), n) per-joint array ``work``: signals of the sample, the blocks' per-joint
+#: state (integral, low-pass, DAC memory, last readings) and scratch
 W = enum.IntEnum("W", [(k, i) for i, k in enumerate((
     "QM", "VEL", "ACC", "E", "DE", "U", "TAU", "IOLD", "TAU_ID", "TMP0", "TMP1", "FF", "SAVE_Z",
-    "SAVE_V", "SAVE_D", "QF", "DQF", "DDQF", "UIN", "MEM0"))])
+    "SAVE_V", "SAVE_D", "QF", "DQF", "DDQF", "UIN", "MEM0",
+    "INTEGRAL", "LPF", "Q_PREV", "CAND", "FF_PREV", "MEM_APPLIED", "MEM_V", "MEM_D", "ARM_TRUE",
+    "REF0", "REF1", "REF2"))])
 #: the controller's own scalar state
 MISC = enum.IntEnum("MISC", [("INIT", 0), ("N_GLITCH", 1), ("AMAX", 2)])
+
+
+#: rows of CtlParams.pvec (p,) per row
+PV = enum.IntEnum("PV", [("NOM", 0), ("SIG0", 1), ("PDIR", 2), ("FMASK", 3)])
+#: rows of CtlParams.jvec (n,) per row
+JV = enum.IntEnum("JV", [("ARM", 0), ("TLIM", 1), ("FVISC", 2), ("FCOUL", 3)])
+#: rows of CtlState.regs (n, p) per row
+RG = enum.IntEnum("RG", [("LAM", 0), ("YS", 1), ("YS_F", 2)])
+#: rows of CtlState.psc (p,) per row
+PS = enum.IntEnum("PS", [("TMP", 0), ("TRUE", 1)])
 
 
 class CtlParams(NamedTuple):
@@ -43,42 +59,27 @@ class CtlParams(NamedTuple):
     esds_a: np.ndarray     # ESDS stage 2 (velocity → acceleration) pack
     pid: np.ndarray        # PIDParams pack
     lpf: np.ndarray        # (3,) low-pass section
-    svf_A: np.ndarray      # (4, 4) state-variable filter
-    svf_B: np.ndarray      # (4,)
-    sigma_nom: np.ndarray  # (p,) the model's nominal parameters
-    sigma0: np.ndarray     # (p,) the identifier's σ0 (restart value)
-    armature: np.ndarray   # (n,) rotor inertia the controller knows [kg m²]
-    tlim: np.ndarray       # (n,) controller-side torque limit [N m] (inf: none)
-    pdir: np.ndarray       # (p,) ∂σ/∂m of the payload
-    fmask: np.ndarray      # (p,) 1.0 for friction parameters
-    fidx: np.ndarray       # (n, 2) viscous, Coulomb parameter index per joint (as floats)
+    svf: np.ndarray        # (5, 4) state-variable filter: rows 0-3 A_d, row 4 B_d
+    pvec: np.ndarray       # (len(PV), p): nominal σ, σ0 (restart value), ∂σ/∂m of the payload, friction mask
+    jvec: np.ndarray       # (len(JV), n): known rotor inertia [kg m²], torque limit [N m] (inf: none),
+                           # index in σ of each joint's viscous and Coulomb coefficient
 
 
 class CtlState(NamedTuple):
-    """The controller's state, updated in place by the kernels."""
-    esds_v: np.ndarray     # (2n,) ESDS stage 1
-    esds_a: np.ndarray     # (2n,) ESDS stage 2
-    integral: np.ndarray   # (n,) PID integral
-    lpf: np.ndarray        # (n,) low-pass state
+    """The controller's state, updated in place by the kernels. Per-joint vectors are rows of
+    ``work`` (:class:`W`): the integral, the low-pass state, the DAC memory τ_applied(k-1),
+    v(k-1), d(k-1) (rows MEM_APPLIED..MEM_D), the last readings, the reference (REF0..REF2)."""
+    esds: np.ndarray       # (2, 2n) ESDS stage 1, stage 2 states
     sigma: np.ndarray      # (p,) current estimate σ̂
     P: np.ndarray          # (p, p) RLS covariance
     rls_w: np.ndarray      # (2p + n + 1, n) RLS workspace
     svf: np.ndarray        # (2n + n·p, 4) state-variable filter channels: θ, τ, static columns of Λ
     id_ms: np.ndarray      # (len(ID_STATE),) identifier scalars
     misc: np.ndarray       # (len(MISC),) controller scalars
-    mem: np.ndarray        # (3, n) DAC memory: τ_applied(k-1), v(k-1), d(k-1)
-    q_prev: np.ndarray     # (n,) last accepted reading
-    cand: np.ndarray       # (n,) last rejected reading (re-sync candidate)
-    ff_prev: np.ndarray    # (n,) feedforward of the previous sample
-    Lam: np.ndarray        # (n, p) regressor of this sample
-    Ys: np.ndarray         # (n, p) static columns at θ_m, θ̇_e (scratch)
-    Ys_f: np.ndarray       # (n, p) static columns at the filtered signals (scratch)
+    work: np.ndarray       # (len(W), n) per-joint rows
+    regs: np.ndarray       # (len(RG), n, p): Λ of this sample, static columns at θ_m and filtered
     M: np.ndarray          # (n, n) M for the DAC term
-    work: np.ndarray       # (len(W), n) per-joint workspace rows
-    sig_tmp: np.ndarray    # (p,) scratch
-    sigma_true: np.ndarray  # (p,) what the oracle mass options see (set by the simulation loop)
-    arm_true: np.ndarray   # (n,) the plant's rotor inertia, likewise
-    ref: np.ndarray        # (3, n) the reference of this sample (filled by the entry point)
+    psc: np.ndarray        # (len(PS), p): scratch, and the true σ the oracle mass options see
 
 
 def pack_config(cfg: ControllerConfig) -> np.ndarray:
@@ -96,12 +97,10 @@ def pack_config(cfg: ControllerConfig) -> np.ndarray:
 def fresh_state(n: int, p: int, sigma0: np.ndarray, p0: float) -> CtlState:
     """A controller at rest: everything zero but σ̂ = σ0, P = p0·I."""
     z = np.zeros
-    return CtlState(esds_v=z(2 * n), esds_a=z(2 * n), integral=z(n), lpf=z(n),
-                    sigma=np.array(sigma0, dtype=float), P=p0 * np.eye(p), rls_w=z((2 * p + n + 1, n)),
-                    svf=z((2 * n + n * p, 4)), id_ms=z(len(ID_STATE)), misc=z(len(MISC)), mem=z((3, n)),
-                    q_prev=z(n), cand=z(n), ff_prev=z(n), Lam=z((n, p)), Ys=z((n, p)), Ys_f=z((n, p)),
-                    M=z((n, n)), work=z((len(W), n)), sig_tmp=z(p), sigma_true=z(p), arm_true=z(n),
-                    ref=z((3, n)))
+    return CtlState(esds=z((2, 2 * n)), sigma=np.array(sigma0, dtype=float), P=p0 * np.eye(p),
+                    rls_w=z((2 * p + n + 1, n)), svf=z((2 * n + n * p, 4)), id_ms=z(len(ID_STATE)),
+                    misc=z(len(MISC)), work=z((len(W), n)), regs=z((len(RG), n, p)), M=z((n, n)),
+                    psc=z((len(PS), p)))
 
 
 def flatten(tup):

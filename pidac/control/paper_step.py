@@ -30,39 +30,39 @@ from ..blocks.online_id import I, online_update
 from ..blocks.reference import reference_into
 from ..models.paper_arm import (gravity_into, inertia_into, inertia_is_pd, project_consistent,
                                 project_inertia, regressor_into, sgn, static_regressor_into)
-from .layout import MISC, C, CtlParams, CtlState, W
+from .layout import JV, MISC, PS, PV, RG, C, W
 from .phases import act, combine_static_columns, identification_signals, sense
 
-__all__ = ["paper_step", "paper_step_flat", "unflatten"]
+__all__ = ["paper_step", "paper_step_arrays", "paper_step_flat"]
 
 _MHAT_NOT_PD = 4
 
 
-@njit
-def _mass(P, S):
-    """Step 6 into S.M (2, 2); returns fault bits."""
-    src = int(P.cfg[C.MASS_MATRIX])
-    M, arm = S.M, P.armature
-    q2 = S.work[W.QM, 1]
+@njit(inline="always")
+def _mass(cfg, idc, pvec, jvec, sigma, psc, wk, M):
+    """Step 6 into M (2, 2); returns fault bits."""
+    src = int(cfg[C.MASS_MATRIX])
+    q2 = wk[W.QM, 1]
     flags = 0
+    nom, s = pvec[PV.NOM], psc[PS.TMP]
+    a0, a1 = jvec[JV.ARM, 0], jvec[JV.ARM, 1]
     if src == 0:
-        inertia_into(P.sigma_nom, q2, M)
+        inertia_into(nom, q2, M)
     elif src == 1:
-        s = S.sig_tmp
         for i in range(s.shape[0]):
-            s[i] = S.sigma[i]
+            s[i] = sigma[i]
         if not (math.isfinite(s[0]) and math.isfinite(s[1]) and math.isfinite(s[2])):
             flags |= _MHAT_NOT_PD
             for i in range(s.shape[0]):
-                s[i] = P.sigma_nom[i]
+                s[i] = nom[i]
         elif not inertia_is_pd(s):
             flags |= _MHAT_NOT_PD
-            fb = int(P.cfg[C.MHAT_FALLBACK])
+            fb = int(cfg[C.MHAT_FALLBACK])
             if fb == 1:
-                project_inertia(s, P.idc[I.JMIN], P.idc[I.MARGIN])
+                project_inertia(s, idc[I.JMIN], idc[I.MARGIN])
             elif fb == 2:
                 for i in range(s.shape[0]):
-                    s[i] = P.sigma_nom[i]
+                    s[i] = nom[i]
         inertia_into(s, q2, M)
     elif src == 3:
         for a in range(2):
@@ -70,50 +70,66 @@ def _mass(P, S):
                 M[a, b] = 0.0
         return flags
     else:
-        inertia_into(S.sigma_true, q2, M)
-        arm = S.arm_true
-    M[0, 0] += arm[0]
-    M[1, 1] += arm[1]
+        inertia_into(psc[PS.TRUE], q2, M)
+        a0, a1 = wk[W.ARM_TRUE, 0], wk[W.ARM_TRUE, 1]
+    M[0, 0] += a0
+    M[1, 1] += a1
     if src == 4:
-        s = P.cfg[C.MASS_SCALE]
+        sc = cfg[C.MASS_SCALE]
         for a in range(2):
             for b in range(2):
-                M[a, b] *= s
+                M[a, b] *= sc
     return flags
 
 
-@njit
-def _feedforward(P, S, ref):
-    """Step 7 into work row FF."""
-    ff = int(P.cfg[C.FEEDFORWARD])
-    out = S.work[W.FF]
-    if P.cfg[C.FEEDFORWARD_AT] != 0.0:
-        gravity_into(S.sigma, S.work[W.QM, 0], S.work[W.QM, 1], out)
+@njit(inline="always")
+def _feedforward(cfg, jvec, sigma, wk, ref):
+    """Step 7 into row FF."""
+    out = wk[W.FF]
+    if cfg[C.FEEDFORWARD_AT] != 0.0:
+        gravity_into(sigma, wk[W.QM, 0], wk[W.QM, 1], out)
     else:
-        gravity_into(S.sigma, ref[0, 0], ref[0, 1], out)
-    if ff == 2:
+        gravity_into(sigma, ref[0, 0], ref[0, 1], out)
+    if int(cfg[C.FEEDFORWARD]) == 2:
         for j in range(2):
             v = ref[1, j]
-            out[j] += S.sigma[int(P.fidx[j, 0])] * v + S.sigma[int(P.fidx[j, 1])] * (sgn(v))
+            out[j] += sigma[int(jvec[JV.FVISC, j])] * v + sigma[int(jvec[JV.FCOUL, j])] * (sgn(v))
 
 
-@njit
-def _identify(P, S, t, learn):
-    """Step 5; returns fault bits."""
-    wk = S.work
-    identification_signals(P, S)
-    qf, dqf, ddqf = wk[W.QF], wk[W.DQF], wk[W.DDQF]
-    regressor_into(qf[0], qf[1], dqf[0], dqf[1], ddqf[0], ddqf[1], S.Lam)
-    if P.idc[I.SIGNALS] != 0.0 and P.idc[I.FILTER_COLUMNS] != 0.0:
-        qm, vel = wk[W.QM], wk[W.VEL]
-        static_regressor_into(qm[0], qm[1], vel[0], vel[1], S.Ys)
-        static_regressor_into(qf[0], qf[1], dqf[0], dqf[1], S.Ys_f)
-        combine_static_columns(P, S, S.Ys, S.Ys_f)
-    flags, updated = online_update(P.idc, S.sigma, S.P, S.rls_w, S.Lam, wk[W.TAU_ID], S.id_ms,
-                                   P.sigma0, P.pdir, P.fmask, t, learn, S.misc[MISC.AMAX])
-    if updated and P.idc[I.PROJECTION] != 0.0:
-        project_consistent(S.sigma, S.P, P.idc[I.JMIN], P.idc[I.MARGIN], P.idc[I.PROJECTION] >= 2.0)
-    return flags
+@njit(inline="always")
+def paper_step_arrays(cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec,
+                      esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc, q_sensor, t, ref, tau_out):
+    """:func:`paper_step` on the fields of CtlParams and CtlState, in order: what a compiled
+    loop calls after unpacking the two tuples once (passing a tuple costs a reference-count
+    update per member)."""
+    svf_on = idc[I.SIGNALS] != 0.0
+    flags, ok, just_started = sense(cfg, svf_on, pv, pa, esds[0], esds[1], ms, wk, svf, q_sensor, ref, tau_out)
+    if not ok:
+        return flags
+    if idc[I.ENABLED] != 0.0:
+        # 5. identification; on the first sample (and after a re-sync) τ(k-1) was never
+        # applied: filter, don't learn
+        A, B = svfm[0:4], svfm[4]
+        Lam = regs[RG.LAM]
+        identification_signals(svf_on, A, B, jvec[JV.ARM], wk, svf, ms)
+        qf, dqf, ddqf = wk[W.QF], wk[W.DQF], wk[W.DDQF]
+        regressor_into(qf[0], qf[1], dqf[0], dqf[1], ddqf[0], ddqf[1], Lam)
+        if svf_on and idc[I.FILTER_COLUMNS] != 0.0:
+            Ys, Ys_f = regs[RG.YS], regs[RG.YS_F]
+            static_regressor_into(wk[W.QM, 0], wk[W.QM, 1], wk[W.VEL, 0], wk[W.VEL, 1], Ys)
+            static_regressor_into(qf[0], qf[1], dqf[0], dqf[1], Ys_f)
+            combine_static_columns(A, B, Lam, svf, Ys, Ys_f)
+        f, updated = online_update(idc, sigma, Pc, rls_w, Lam, wk[W.TAU_ID], id_ms, pvec[PV.SIG0],
+                                   pvec[PV.PDIR], pvec[PV.FMASK], t, not just_started, ms[MISC.AMAX])
+        flags |= f
+        if updated and idc[I.PROJECTION] != 0.0:
+            project_consistent(sigma, Pc, idc[I.JMIN], idc[I.MARGIN], idc[I.PROJECTION] >= 2.0)
+    have_ff = cfg[C.FEEDFORWARD] > 0.0
+    if have_ff:
+        _feedforward(cfg, jvec, sigma, wk, ref)
+    if cfg[C.KIND] != 0.0:
+        flags |= _mass(cfg, idc, pvec, jvec, sigma, psc, wk, M)
+    return flags | act(cfg, pid, lpf, jvec[JV.TLIM], wk, M, ref, have_ff, tau_out)
 
 
 @njit
@@ -122,43 +138,24 @@ def paper_step(P, S, q_sensor, t, ref, tau_out):
 
     Writes the torque command into tau_out (2,) and returns the fault bits of this sample.
     """
-    flags, ok, just_started = sense(P, S, q_sensor, t, ref, tau_out)
-    if not ok:
-        return flags
-    if P.idc[I.ENABLED] != 0.0:
-        # on the first sample (and after a re-sync) τ(k-1) was never applied: filter, don't learn
-        flags |= _identify(P, S, t, not just_started)
-    have_ff = P.cfg[C.FEEDFORWARD] > 0.0
-    if have_ff:
-        _feedforward(P, S, ref)
-    if P.cfg[C.KIND] != 0.0:
-        flags |= _mass(P, S)
-    return flags | act(P, S, ref, have_ff, tau_out)
-
-
-@njit
-def unflatten(pb, lp, sb, ls, dims):
-    """(CtlParams, CtlState) as views into the flat buffers of :func:`pidac.control.layout.flatten`."""
-    n, p, nsv = dims[0], dims[1], dims[2]
-    P = CtlParams(pb[lp[0]:lp[1]], pb[lp[1]:lp[2]], pb[lp[2]:lp[3]], pb[lp[3]:lp[4]], pb[lp[4]:lp[5]],
-                  pb[lp[5]:lp[6]], pb[lp[6]:lp[7]].reshape((4, 4)), pb[lp[7]:lp[8]], pb[lp[8]:lp[9]],
-                  pb[lp[9]:lp[10]], pb[lp[10]:lp[11]], pb[lp[11]:lp[12]], pb[lp[12]:lp[13]],
-                  pb[lp[13]:lp[14]], pb[lp[14]:lp[15]].reshape((n, 2)))
-    S = CtlState(sb[ls[0]:ls[1]], sb[ls[1]:ls[2]], sb[ls[2]:ls[3]], sb[ls[3]:ls[4]], sb[ls[4]:ls[5]],
-                 sb[ls[5]:ls[6]].reshape((p, p)), sb[ls[6]:ls[7]].reshape((2 * p + n + 1, n)),
-                 sb[ls[7]:ls[8]].reshape((nsv, 4)), sb[ls[8]:ls[9]], sb[ls[9]:ls[10]],
-                 sb[ls[10]:ls[11]].reshape((3, n)), sb[ls[11]:ls[12]], sb[ls[12]:ls[13]],
-                 sb[ls[13]:ls[14]], sb[ls[14]:ls[15]].reshape((n, p)), sb[ls[15]:ls[16]].reshape((n, p)),
-                 sb[ls[16]:ls[17]].reshape((n, p)), sb[ls[17]:ls[18]].reshape((n, n)),
-                 sb[ls[18]:ls[19]].reshape((dims[3], n)), sb[ls[19]:ls[20]], sb[ls[20]:ls[21]],
-                 sb[ls[21]:ls[22]], sb[ls[22]:ls[23]].reshape((3, n)))
-    return P, S
+    cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec = P
+    esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc = S
+    return paper_step_arrays(cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, esds, sigma, Pc, rls_w, svf,
+                             id_ms, ms, wk, regs, M, psc, q_sensor, t, ref, tau_out)
 
 
 @njit
 def paper_step_flat(pb, lp, sb, ls, dims, rp, rtab, q_sensor, t, tau_out):
     """:func:`paper_step` on two flat buffers with the reference evaluated inside: the entry
-    point of ``Controller.step`` (unboxing two buffers instead of about forty arrays)."""
-    P, S = unflatten(pb, lp, sb, ls, dims)
-    reference_into(rp, rtab, t, S.ref)
-    return paper_step(P, S, q_sensor, t, S.ref, tau_out)
+    point of ``Controller.step`` (unboxing two buffers instead of twenty arrays)."""
+    n, p, nsv, nw = dims[0], dims[1], dims[2], dims[3]
+    wk = sb[ls[7]:ls[8]].reshape((nw, n))
+    ref = wk[W.REF0:W.REF0 + 3]
+    reference_into(rp, rtab, t, ref)
+    return paper_step_arrays(
+        pb[lp[0]:lp[1]], pb[lp[1]:lp[2]], pb[lp[2]:lp[3]], pb[lp[3]:lp[4]], pb[lp[4]:lp[5]], pb[lp[5]:lp[6]],
+        pb[lp[6]:lp[7]].reshape((5, 4)), pb[lp[7]:lp[8]].reshape((4, p)), pb[lp[8]:lp[9]].reshape((4, n)),
+        sb[ls[0]:ls[1]].reshape((2, 2 * n)), sb[ls[1]:ls[2]], sb[ls[2]:ls[3]].reshape((p, p)),
+        sb[ls[3]:ls[4]].reshape((2 * p + n + 1, n)), sb[ls[4]:ls[5]].reshape((nsv, 4)), sb[ls[5]:ls[6]],
+        sb[ls[6]:ls[7]], wk, sb[ls[8]:ls[9]].reshape((3, n, p)), sb[ls[9]:ls[10]].reshape((n, n)),
+        sb[ls[10]:ls[11]].reshape((2, p)), q_sensor, t, ref, tau_out)

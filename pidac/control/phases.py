@@ -38,7 +38,6 @@ from ..blocks.dac import dac_compose
 from ..blocks.encoder import quantize_into
 from ..blocks.esds import esds_reset, esds_step
 from ..blocks.filters import lpf_step, svf_reset, svf_step
-from ..blocks.online_id import I
 from ..blocks.pid import pid_step
 from .layout import MISC, C, W
 
@@ -47,13 +46,16 @@ __all__ = ["sense", "identification_signals", "combine_static_columns", "act"]
 _NONFINITE_INPUT, _GLITCH, _SATURATED, _NONFINITE_OUTPUT, _RESYNC = 1, 2, 8, 16, 128
 
 
-@njit
-def sense(P, S, q_sensor, t, ref, tau_out):
-    """Steps 1-4; returns (flags, ok, just_started). When not ok, tau_out holds τ(k-1)."""
-    cfg, ms, wk = P.cfg, S.misc, S.work
+@njit(inline="always")
+def sense(cfg, svf_on, pv, pa, xv, xa, ms, wk, svf, q_sensor, ref, tau_out):
+    """Steps 1-4; returns (flags, ok, just_started). When not ok, tau_out holds τ(k-1).
+
+    cfg: the packed options; pv, pa / xv, xa: ESDS stage 1, 2 parameters / states; ms: misc
+    scalars; wk: the per-joint rows; svf: the filter channels (reset at the start when svf_on).
+    """
     n = q_sensor.shape[0]
     flags = 0
-    qm = wk[W.QM]
+    qm, q_prev, cand = wk[W.QM], wk[W.Q_PREV], wk[W.CAND]
     bad = 0
     thr = cfg[C.GLITCH_THRESHOLD]
     finite = True
@@ -74,17 +76,17 @@ def sense(P, S, q_sensor, t, ref, tau_out):
         jump = False
         if ms[MISC.INIT] != 0.0:
             for j in range(n):
-                if abs(qm[j] - S.q_prev[j]) > thr:
+                if abs(qm[j] - q_prev[j]) > thr:
                     jump = True
         if jump:
             # count it towards a re-sync only while the jumped readings agree with each other
             agree = ms[MISC.N_GLITCH] > 0.0
             for j in range(n):
-                if abs(qm[j] - S.cand[j]) > thr:
+                if abs(qm[j] - cand[j]) > thr:
                     agree = False
             ms[MISC.N_GLITCH] = ms[MISC.N_GLITCH] + 1.0 if agree else 1.0
             for j in range(n):
-                S.cand[j] = qm[j]
+                cand[j] = qm[j]
             if ms[MISC.N_GLITCH] >= cfg[C.GLITCH_RESYNC]:
                 ms[MISC.INIT] = 0.0   # persistent jump: accept the new level, restart the ESDS there
                 flags |= _RESYNC
@@ -92,7 +94,7 @@ def sense(P, S, q_sensor, t, ref, tau_out):
                 bad = _GLITCH
     if bad != 0:
         for j in range(n):
-            tau_out[j] = S.mem[0, j]
+            tau_out[j] = wk[W.MEM_APPLIED, j]
         return bad, False, False
     ms[MISC.N_GLITCH] = 0.0
     just_started = ms[MISC.INIT] == 0.0
@@ -100,80 +102,77 @@ def sense(P, S, q_sensor, t, ref, tau_out):
     if just_started:
         for j in range(n):
             e[j] = 0.0
-        esds_reset(S.esds_v, qm, e)
-        esds_reset(S.esds_a, e, e)
+        esds_reset(xv, qm, e)
+        esds_reset(xa, e, e)
         ms[MISC.INIT] = 1.0
-        if P.idc[I.SIGNALS] != 0.0:
-            svf_reset(S.svf[0:n], qm)
+        if svf_on:
+            svf_reset(svf[0:n], qm)
     for j in range(n):
-        S.q_prev[j] = qm[j]
+        q_prev[j] = qm[j]
     vel, acc = wk[W.VEL], wk[W.ACC]
-    esds_step(P.esds_v, S.esds_v, qm, vel)
-    esds_step(P.esds_a, S.esds_a, vel, acc)
+    esds_step(pv, xv, qm, vel)
+    esds_step(pa, xa, vel, acc)
     for j in range(n):
         e[j] = ref[0, j] - qm[j]
         de[j] = ref[1, j] - vel[j]
     return flags, True, just_started
 
 
-@njit
-def identification_signals(P, S):
-    """Λ's inputs into work rows QF, DQF, DDQF (θ, θ̇, θ̈ to evaluate Λ at), τ_id into TAU_ID,
-    max|θ̈| into misc AMAX. With ``signals = "svf"`` this steps the filter channels of θ_m and τ(k-1)."""
-    wk = S.work
+@njit(inline="always")
+def identification_signals(svf_on, A, B, armature, wk, z, ms):
+    """Λ's inputs into rows QF, DQF, DDQF (θ, θ̇, θ̈ to evaluate Λ at), τ_id into TAU_ID,
+    max|θ̈| into misc AMAX. With svf_on this steps the filter channels z of θ_m and τ(k-1)."""
     n = wk.shape[1]
     qf, dqf, ddqf, tau_id = wk[W.QF], wk[W.DQF], wk[W.DDQF], wk[W.TAU_ID]
     amax = 0.0
-    if P.idc[I.SIGNALS] == 0.0:
+    if not svf_on:
         qm, vel, acc = wk[W.QM], wk[W.VEL], wk[W.ACC]
         for j in range(n):
             qf[j], dqf[j], ddqf[j] = qm[j], vel[j], acc[j]
             amax = max(amax, abs(acc[j]))
-            tau_id[j] = S.mem[0, j] - P.armature[j] * acc[j]
+            tau_id[j] = wk[W.MEM_APPLIED, j] - armature[j] * acc[j]
     else:
         uin = wk[W.UIN]
-        svf_step(P.svf_A, P.svf_B, S.svf[0:n], wk[W.QM])
+        svf_step(A, B, z[0:n], wk[W.QM])
         for j in range(n):
-            uin[j] = S.mem[0, j]
-        svf_step(P.svf_A, P.svf_B, S.svf[n:2 * n], uin)
+            uin[j] = wk[W.MEM_APPLIED, j]
+        svf_step(A, B, z[n:2 * n], uin)
         for j in range(n):
-            qf[j], dqf[j], ddqf[j] = S.svf[j, 0], S.svf[j, 1], S.svf[j, 2]
-            amax = max(amax, abs(S.svf[j, 2]))
-            tau_id[j] = S.svf[n + j, 0] - P.armature[j] * S.svf[j, 2]
-    S.misc[MISC.AMAX] = amax
+            qf[j], dqf[j], ddqf[j] = z[j, 0], z[j, 1], z[j, 2]
+            amax = max(amax, abs(z[j, 2]))
+            tau_id[j] = z[n + j, 0] - armature[j] * z[j, 2]
+    ms[MISC.AMAX] = amax
 
 
-@njit
-def combine_static_columns(P, S, Ys_raw, Ys_filt):
+@njit(inline="always")
+def combine_static_columns(A, B, Lam, z, Ys_raw, Ys_filt):
     """``filter_columns``: Λ ← Λ - Ys(Fθ, Fθ̇) + F[Ys(θ_m, θ̇_e)], i.e. the gravity and Coulomb
     columns filtered as columns (as τ is), the rest evaluated at the filtered signals."""
-    n, p = S.Lam.shape
-    z = S.svf
+    n, p = Lam.shape
     for a in range(n):
         for k in range(p):
             c = 2 * n + a * p + k
             z0, z1, z2, z3 = z[c, 0], z[c, 1], z[c, 2], z[c, 3]
             u = Ys_raw[a, k]
             for i in range(4):
-                z[c, i] = (P.svf_A[i, 0] * z0 + P.svf_A[i, 1] * z1 + P.svf_A[i, 2] * z2
-                           + P.svf_A[i, 3] * z3 + P.svf_B[i] * u)
-            S.Lam[a, k] = S.Lam[a, k] - Ys_filt[a, k] + z[c, 0]
+                z[c, i] = A[i, 0] * z0 + A[i, 1] * z1 + A[i, 2] * z2 + A[i, 3] * z3 + B[i] * u
+            Lam[a, k] = Lam[a, k] - Ys_filt[a, k] + z[c, 0]
 
 
-@njit
-def act(P, S, ref, have_ff, tau_out):
-    """Steps 7-9 (module docstring); S.M holds M for the DAC term, work row FF the feedforward.
+@njit(inline="always")
+def act(cfg, pid, lpf, tlim, wk, M, ref, have_ff, tau_out):
+    """Steps 7-9 (module docstring); M holds M for the DAC term, row FF the feedforward.
     Writes the torque into tau_out (n,) and returns the fault bits."""
-    cfg, wk, mem = P.cfg, S.work, S.mem
     n = tau_out.shape[0]
     flags = 0
-    I_, e = S.integral, wk[W.E]
+    I_, lpf_z, ff_prev, e = wk[W.INTEGRAL], wk[W.LPF], wk[W.FF_PREV], wk[W.E]
     u, iold, ffv, tau = wk[W.U], wk[W.IOLD], wk[W.FF], wk[W.TAU]
+    mem = wk[W.MEM_APPLIED:W.MEM_APPLIED + 3]
     for j in range(n):
         iold[j] = I_[j]
-    pid_step(P.pid, I_, e, wk[W.DE], u)
+    pid_step(pid, I_, e, wk[W.DE], u)
     for j in range(n):
-        wk[W.SAVE_Z, j] = S.lpf[j]
+        wk[W.SAVE_Z, j] = lpf_z[j]
         wk[W.SAVE_V, j] = mem[1, j]
         wk[W.SAVE_D, j] = mem[2, j]
     lpf_pos = int(cfg[C.LPF_POSITION])
@@ -184,7 +183,7 @@ def act(P, S, ref, have_ff, tau_out):
         for j in range(n):
             mem[1, j] = u[j]
         if lpf_pos == 1:
-            lpf_step(P.lpf, S.lpf, u, tau)
+            lpf_step(lpf, lpf_z, u, tau)
         else:
             for j in range(n):
                 tau[j] = u[j]
@@ -193,8 +192,8 @@ def act(P, S, ref, have_ff, tau_out):
         for j in range(n):
             m0[j] = mem[0, j]
             if have_ff:
-                mem[0, j] -= S.ff_prev[j]
-        dac_compose(int(cfg[C.MEMORY]), lpf_pos, S.M, ref[2], wk[W.ACC], u, P.lpf, S.lpf, mem,
+                mem[0, j] -= ff_prev[j]
+        dac_compose(int(cfg[C.MEMORY]), lpf_pos, M, ref[2], wk[W.ACC], u, lpf, lpf_z, mem,
                     wk[W.TMP0:W.TMP0 + 2], tau)
         for j in range(n):
             mem[0, j] = m0[j]
@@ -209,16 +208,16 @@ def act(P, S, ref, have_ff, tau_out):
         for j in range(n):
             tau[j] = mem[0, j]
             I_[j] = iold[j]
-            S.lpf[j] = wk[W.SAVE_Z, j]
+            lpf_z[j] = wk[W.SAVE_Z, j]
             mem[1, j] = wk[W.SAVE_V, j]
             mem[2, j] = wk[W.SAVE_D, j]
         flags |= _NONFINITE_OUTPUT
     elif have_ff:
         for j in range(n):
-            S.ff_prev[j] = ffv[j]
+            ff_prev[j] = ffv[j]
     for j in range(n):
-        if tau[j] > P.tlim[j] or tau[j] < -P.tlim[j]:
-            tau[j] = P.tlim[j] if tau[j] > 0.0 else -P.tlim[j]
+        if tau[j] > tlim[j] or tau[j] < -tlim[j]:
+            tau[j] = tlim[j] if tau[j] > 0.0 else -tlim[j]
             flags |= _SATURATED
             if e[j] * tau[j] > 0.0:
                 I_[j] = iold[j]       # conditional integration: do not wind up into the limit

@@ -43,7 +43,9 @@ import numpy as np
 from scipy import signal
 
 from ..models.paper_arm import inertia
-from ..blocks.rls import batch_least_squares, inertia_is_pd, project_inertia
+from ..blocks.rls import batch_least_squares
+from ..control.flags import Flag
+from ..models.paper_arm import inertia_is_pd, project_inertia
 from ..sim.metrics import rms_norm, rms_window
 from ..sim.scenario import load_scenario
 from ..sim.simulate import simulate
@@ -220,44 +222,35 @@ def _mhat_ratio(res, t0: float) -> float:
 
 
 def identification_data(res):
-    """The exact regressor data the controller's RLS used in a run, by replaying the run.
+    """The exact regressor data the controller's RLS used in a run, by running it again observed.
 
-    The controller is deterministic and, without faults, sees quantize(θ_true(k)); fed the
-    logged true angles it makes the same torques and the same updates. Returns
-    ``(t, Lams (n, 2, 9), taus (n, 2), updated (n,) bool, sigma (n, 9))`` over every sample,
-    ``updated`` marking the samples that entered the RLS. Raises if the replay does not
-    reproduce the logged torque (so the data are the run's, not an approximation).
+    The run is deterministic: the same scenario run through the Python loop with an observer
+    (:func:`pidac.simulate` with ``observers``) makes the same torques and the same updates.
+    Returns ``(t, Lams (n, 2, 9), taus (n, 2), updated (n,) bool, sigma (n, 9))`` over every
+    sample, ``updated`` marking the samples that entered the RLS. Raises if the observed run
+    does not reproduce the logged torque (so the data are the run's, not an approximation).
     """
-    from ..control.controller import S_NUPD, W_TAUID, Controller
-    from ..blocks.reference import reference_into
-    from ..sim.simulate import build_run
-
+    from ..sim.simulate import simulate
     sc = res.meta["scenario_obj"]
     if sc.faults.any_random() or sc.simulation.log_stride != 1 or sc.simulation.plant != "native":
         raise ValueError("identification_data replays fault-free native runs logged every sample")
-    cparams, _cp, _cs, rp, *_rest, arms = build_run(sc, res.t.size)
-    ctl = Controller(cparams)
-    events = [(p.t, a) for p, a in zip(sc.payload, arms[1:])]
-    ctl.set_truth(arms[0].base_params(), arms[0].armature())
     n = res.t.size
     Lams, taus = np.zeros((n, 2, 9)), np.zeros((n, 2))
     upd, sig = np.zeros(n, bool), np.zeros((n, 9))
-    ref = np.zeros((3, 2))
-    ie = 0
-    for k in range(n):
-        t = float(res.t[k])
-        while ie < len(events) and t >= events[ie][0] - 1e-12:
-            ctl.set_truth(events[ie][1].base_params(), events[ie][1].armature())
-            ie += 1
-        reference_into(rp, t, ref)
-        before = ctl.cs[8][S_NUPD]
-        tau = ctl.step(res.theta[k], t, ref)
-        if not np.allclose(tau, res.tau[k], rtol=0, atol=1e-9):
-            raise RuntimeError(f"replay diverged from the run at t = {t:.3f} s")
-        Lams[k] = ctl.cs[9]
-        taus[k] = ctl.cs[11][W_TAUID]
-        upd[k] = ctl.cs[8][S_NUPD] > before
-        sig[k] = ctl.cs[4]
+    last = [0]
+
+    def observe(k, t, q, ref, tau, flags, ctl):
+        if k >= n:
+            return
+        Lams[k] = ctl.regressor
+        taus[k] = ctl.tau_identified
+        upd[k] = ctl.n_updates > last[0]
+        last[0] = ctl.n_updates
+        sig[k] = ctl.state.sigma
+
+    again = simulate(sc, t_end=n * sc.simulation.dt, observers=[observe])
+    if again.tau.shape != res.tau.shape or not np.allclose(again.tau, res.tau, rtol=0, atol=1e-9):
+        raise RuntimeError("the observed run did not reproduce the logged torques")
     return res.t.copy(), Lams, taus, upd, sig
 
 
@@ -458,7 +451,7 @@ def _resets(runs, tc):
     """(resets within 0.5 s after the change, false alarms before it, later resets) per run."""
     out = []
     for r in runs:
-        tr = r.t[(r.flags & 32) > 0]
+        tr = r.t[(r.flags & int(Flag.COVARIANCE_RESET)) > 0]
         if tc is None:
             out.append((0, len(tr), 0))
             continue
@@ -586,7 +579,7 @@ def identification_study(*, seeds: int = 5, t_end: float | None = None) -> dict:
             if tc is None:
                 res_b.append(batch_bound(r, [(w0, math.inf)]))
                 continue
-            tr_ = r.t[(r.flags & 32) > 0]
+            tr_ = r.t[(r.flags & int(Flag.COVARIANCE_RESET)) > 0]
             t_after = (tr_[tr_ >= tc][0] + blank) if np.any(tr_ >= tc) else tc + 0.5
             res_b.append(batch_bound(r, [(w0, tc), (t_after, math.inf)]))
         bounds[n] = res_b

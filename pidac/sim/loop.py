@@ -31,7 +31,8 @@ import numpy as np
 
 from .._jit import njit
 from ..blocks.reference import reference_into
-from ..control.paper_step import paper_step
+from ..control.layout import PS, W
+from ..control.paper_step import paper_step_arrays
 from ..plants.native import clip_torque, rk4_advance
 from .faults import MAX_DELAY, actuator_delay, jitter_interval, sensor_read
 from .monitor import monitor_nonfinite, monitor_sample
@@ -93,6 +94,9 @@ def run_compiled(P, S, L, rp, rtab, fp, rnd, ev_t, ev_sigma, arm, lim, fmode, ep
     (samples done, diverged). ev_t (n_ev,), ev_sigma (n_ev + 1, 9): the true J before the
     first event and after each one; x = [θ, θ̇] is advanced in place; ``mon.st`` empty: no checks."""
     n = 2
+    cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec = P
+    esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc = S
+    sig_true = psc[PS.TRUE]
     ev = L.ipos
     n_ev = ev_t.shape[0]
     checks = mon.st.shape[0] > 0
@@ -103,7 +107,7 @@ def run_compiled(P, S, L, rp, rtab, fp, rnd, ev_t, ev_sigma, arm, lim, fmode, ep
             ev[1] += 1
             J = ev_sigma[ev[1]]
         for i in range(J.shape[0]):
-            S.sigma_true[i] = J[i]
+            sig_true[i] = J[i]
         reference_into(rp, rtab, t, L.ref)
         flags = 0
         if sensor_read(k, t, x, fp, rnd, L.last_read, L.qs):
@@ -111,14 +115,15 @@ def run_compiled(P, S, L, rp, rtab, fp, rnd, ev_t, ev_sigma, arm, lim, fmode, ep
             for j in range(n):
                 L.cmd[j] = L.last_cmd[j]
         else:
-            flags = paper_step(P, S, L.qs, t, L.ref, L.cmd)
+            flags = paper_step_arrays(cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, esds, sigma, Pc, rls_w,
+                                      svf, id_ms, ms, wk, regs, M, psc, L.qs, t, L.ref, L.cmd)
         for j in range(n):
             L.last_cmd[j] = L.cmd[j]
         actuator_delay(fp, L.ring, ev[0:1], L.cmd, L.tau)
         clip_torque(L.tau, lim)
         if k % stride == 0:
-            _log(logs, k // stride, t, x, L.ref, L.tau, S.sigma, flags)
-        bad = monitor_sample(mon, k, flags, L.ref, x, L.tau, S.sigma, S.P) if checks else False
+            _log(logs, k // stride, t, x, L.ref, L.tau, sigma, flags)
+        bad = monitor_sample(mon, k, flags, L.ref, x, L.tau, sigma, Pc) if checks else False
         rk4_advance(J, arm, fmode, eps, x, L.tau[0], L.tau[1], jitter_interval(k, dt, fp, rnd) / nsub, nsub)
         finite = True
         for i in range(2 * n):
@@ -146,8 +151,8 @@ def run_python(plant, ctl, L: LoopState, fp, rnd, events, k0: int, k1: int, dt: 
 
     def truth():
         m = plant.true_model
-        S.sigma_true[...] = m.params()
-        S.arm_true[...] = m.armature
+        S.psc[PS.TRUE] = m.params()
+        S.work[W.ARM_TRUE] = m.armature
     truth()
     for k in range(k0, k1):
         t = k * dt

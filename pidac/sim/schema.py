@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import importlib
+import sys
 import types
 import typing
 from typing import Annotated, Any, Literal, Union
@@ -71,9 +73,14 @@ def _translate(tp, meta):
     return tp
 
 
+#: where the generated classes live (so they pickle, for process pools)
+HOME = "pidac.sim.scenario"
+
+
 @functools.cache
 def section_model(dc: type) -> type[Section]:
-    """The pydantic model of dataclass ``dc`` (cached: one class per dataclass)."""
+    """The pydantic model of dataclass ``dc`` (cached: one class per dataclass), registered in
+    :data:`HOME` under the name ``<dataclass>Section`` so that it pickles."""
     hints = typing.get_type_hints(dc)
     fields = {}
     for f in dataclasses.fields(dc):
@@ -98,4 +105,7 @@ def section_model(dc: type) -> type[Section]:
     model = create_model(dc.__name__ + "Section", __base__=Section, __validators__=validators, **fields)
     model.__dataclass__ = dc
     model.__doc__ = dc.__doc__
+    model.__module__ = HOME
+    importlib.import_module(HOME) if HOME not in sys.modules else None
+    setattr(sys.modules[HOME], model.__name__, model)
     return model

@@ -10,7 +10,9 @@ import math
 
 import numpy as np
 
+from ..control.layout import W
 from ..models.paper_arm import FRICTION_CODES, ArmParams
+from .faults import FP_JITTER
 from .loop import new_logs, new_loop_state, run_compiled, run_python
 from .monitor import new_monitor
 from .result import SimResult
@@ -27,7 +29,7 @@ class Execution:
         sc, ctl = run.scenario, run.controller
         s = sc.simulation
         self.run, self.stride, self.observers = run, stride, tuple(observers)
-        n, p = ctl.n, ctl.params.sigma_nom.size
+        n, p = ctl.n, ctl.params.pvec.shape[1]
         self.logs = new_logs(run.n_samples, stride, n, p, log_sigma)
         self.loop = new_loop_state(n, run.x0[:n])
         self.monitor = new_monitor(n, p, monitor)
@@ -40,9 +42,12 @@ class Execution:
             self.ev_sigma = np.array([a.params() for a in run.arms])
             arm = run.arms[0]
             self.arm = arm.armature
-            ctl.state.arm_true[...] = self.arm
+            ctl.state.work[W.ARM_TRUE] = self.arm
             self.lim = np.full(n, np.inf) if arm.torque_limit is None else np.asarray(arm.torque_limit, float)
         else:
+            if run.fp[FP_JITTER] > 0.0:
+                raise ScenarioError("faults.jitter needs the compiled loop (the paper arm on the native "
+                                    "plant, without observers)")
             self.plant = make_plant(sc)
             self.plant.reset(run.x0[:n], run.x0[n:])
 
