@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from pydantic import ValidationError
+from dataclasses import FrozenInstanceError
 
 from pidac.models.paper_arm import ArmParams, bias, energy, forward_dynamics, gravity_torque, inertia, regressor
 from reference.naive import (eq4_h, eq4_J, eq4_M, physical_energy, physical_h, physical_M,
@@ -170,22 +170,29 @@ def test_horizontal_plane_has_no_gravity():
     assert np.all(gravity_torque(J, (0.3, -1.2)) == 0.0)
 
 
-@pytest.mark.parametrize("bad", [
-    dict(m1=-0.1), dict(mp=-1e-9), dict(lg1=0.2), dict(lg2=0.1500001), dict(l1=0.0),
-    dict(m2=float("nan")), dict(ig1=float("inf")), dict(g=float("nan")), dict(cv1=-1.0),
-    dict(rotor_inertia=(-1e-4, 0.0)), dict(rotor_inertia=(float("nan"), 0.0)),
-    dict(torque_limit=(0.0, 1.0)), dict(plane="diagonal"), dict(unknown_field=1.0), dict(mass1=0.1),
+# ArmParams is a frozen dataclass validated from its declared fields (pidac.params): a bound,
+# a non-finite value or a wrong choice is a ParamError (a ValueError) naming the field; a
+# centre of mass outside its link a ValueError; an unknown field a TypeError.
+@pytest.mark.parametrize("bad, exc, match", [
+    (dict(m1=-0.1), ValueError, r"^m1\b"), (dict(mp=-1e-9), ValueError, r"^mp\b"), (dict(lg1=0.2), ValueError, r"^lg1\b"),
+    (dict(lg2=0.1500001), ValueError, r"^lg2\b"), (dict(l1=0.0), ValueError, r"^l1\b"),
+    (dict(m2=float("nan")), ValueError, r"^m2\b"), (dict(ig1=float("inf")), ValueError, r"^ig1\b"),
+    (dict(g=float("nan")), ValueError, r"^g\b"), (dict(cv1=-1.0), ValueError, r"^cv1\b"),
+    (dict(rotor_inertia=(-1e-4, 0.0)), ValueError, r"^rotor_inertia\b"),
+    (dict(rotor_inertia=(float("nan"), 0.0)), ValueError, r"^rotor_inertia\b"),
+    (dict(torque_limit=(0.0, 1.0)), ValueError, r"^torque_limit\b"), (dict(plane="diagonal"), ValueError, r"^plane\b"),
+    (dict(unknown_field=1.0), TypeError, "'unknown_field'"), (dict(mass1=0.1), TypeError, "'mass1'"),
 ])
-def test_armparams_rejects(bad):
-    with pytest.raises(ValidationError):
+def test_armparams_rejects(bad, exc, match):
+    with pytest.raises(exc, match=match):
         ArmParams(**bad)
 
 
 def test_armparams_frozen_and_replace_validates():
     arm = ArmParams.paper()
-    with pytest.raises(ValidationError):
+    with pytest.raises(FrozenInstanceError):
         arm.m1 = 1.0
-    with pytest.raises(ValidationError):
+    with pytest.raises(ValueError, match=r"^lg2\b"):
         arm.replace(lg2=1.0)
     assert arm.replace(lg1=0.14).lg1 == 0.14     # lg on the joint: allowed (within the link)
 
@@ -197,6 +204,6 @@ def test_J_shape_checked():
 
 def test_lambda_min_matches_eigvalsh_over_theta2():
     for arm in (ArmParams.paper(), ArmParams.paper(mp=0.25, rotor_inertia=(5e-4, 2e-4))):
-        J, Ia = arm.base_params(), np.diag(arm.armature())
+        J, Ia = arm.base_params(), np.diag(arm.armature)
         ref = min(np.linalg.eigvalsh(inertia(J, [0.0, q2]) + Ia)[0] for q2 in np.linspace(-np.pi, np.pi, 721))
         assert arm.lambda_min() == pytest.approx(ref, rel=1e-9)
