@@ -13,8 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pidac.models.paper_arm import ArmParams, regressor
-from pidac.blocks.rls import (RLS, RLSParams, batch_least_squares, inertia_is_pd,
-                                  offline_least_squares, project_inertia, rls_update)
+from pidac.blocks.rls import RLS, RLSParams, batch_least_squares, offline_least_squares, rls_update
 from reference.naive import normal_equations_ls, rls_eq10_11
 
 J_TABLE1 = ArmParams.paper().base_params()
@@ -187,54 +186,3 @@ def test_rls_rejects_bad_input():
         RLSParams(forgetting=1.01)
     with pytest.raises(ValueError):
         RLSParams(trace_max=0.0)
-
-
-# ----------------------------------------------------------------------------- M̂ positive definite
-
-def pd_on_grid(sigma, n=721):
-    """Eigenvalues of M(θ2) (Eq. 6, built here with NumPy) > 0 on a grid incl. θ2 = 0, ±π."""
-    c = np.cos(np.linspace(-math.pi, math.pi, n))
-    J1, J2, J3 = sigma[:3]
-    M = np.empty((n, 2, 2))
-    M[:, 0, 0] = J1 + J2 + J3 * c
-    M[:, 0, 1] = M[:, 1, 0] = J2 + 0.5 * J3 * c
-    M[:, 1, 1] = J2
-    return bool(np.linalg.eigvalsh(M).min() > 0)
-
-
-def test_inertia_is_pd_agrees_with_eigenvalues():
-    rng = np.random.default_rng(57)
-    agree = {True: 0, False: 0}
-    for _ in range(400):
-        s = np.concatenate([rng.normal(size=3) * [0.01, 0.004, 0.008] + [0.005, 0.002, 0.0], rng.normal(size=6)])
-        margin = 4 * s[0] * s[1] - s[2] ** 2
-        if abs(margin) < 1e-9 * (s[:3] ** 2).sum():
-            continue                                       # skip the boundary itself
-        v = bool(inertia_is_pd(s))
-        assert v == pd_on_grid(s), s[:3]
-        agree[v] += 1
-    assert agree[True] > 50 and agree[False] > 50
-    assert inertia_is_pd(J_TABLE1)
-
-
-@pytest.mark.parametrize("margin", [0.05, 0.01, 0.0])
-def test_project_inertia_makes_pd_and_leaves_rest(margin):
-    rng = np.random.default_rng(58)
-    changed_count = 0
-    for _ in range(400):
-        s = np.concatenate([rng.normal(size=3) * 0.01, rng.normal(size=6)])
-        before = s.copy()
-        changed = project_inertia(s, 1e-5, margin)
-        assert inertia_is_pd(s)
-        if margin > 0:      # margin 0: strictly inside by a few ulps only; eigvalsh cannot resolve it
-            assert pd_on_grid(s)
-        np.testing.assert_array_equal(s[3:], before[3:])
-        assert changed == (not np.array_equal(s, before))
-        changed_count += changed
-        # after projection the margin holds: J3² ≤ 4(1 - margin) J1 J2
-        assert s[2] ** 2 <= 4 * (1 - margin) * s[0] * s[1] * (1 + 1e-12)
-        assert s[0] >= 1e-5 and s[1] >= 1e-5
-    assert changed_count > 100
-    J = J_TABLE1.copy()
-    assert not project_inertia(J, 1e-5, margin)           # the true model is left alone
-    np.testing.assert_array_equal(J, J_TABLE1)

@@ -13,7 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from dataclasses import FrozenInstanceError
 
-from pidac.models.paper_arm import ArmParams, bias, energy, forward_dynamics, gravity_torque, inertia, regressor
+from pidac.models.paper_arm import (ArmParams, bias, energy, forward_dynamics, gravity_torque, inertia,
+                                    inertia_is_pd, project_inertia, regressor)
 from reference.naive import (eq4_h, eq4_J, eq4_M, physical_energy, physical_h, physical_M,
                              random_physical)
 
@@ -207,3 +208,58 @@ def test_lambda_min_matches_eigvalsh_over_theta2():
         J, Ia = arm.base_params(), np.diag(arm.armature)
         ref = min(np.linalg.eigvalsh(inertia(J, [0.0, q2]) + Ia)[0] for q2 in np.linspace(-np.pi, np.pi, 721))
         assert arm.lambda_min() == pytest.approx(ref, rel=1e-9)
+
+
+# ----------------------------------------------------------------------------- M̂ positive definite
+# (inertia_is_pd and project_inertia moved from pidac.blocks.rls to the model)
+
+J_TABLE1 = ArmParams.paper().base_params()
+
+
+def pd_on_grid(sigma, n=721):
+    """Eigenvalues of M(θ2) (Eq. 6, built here with NumPy) > 0 on a grid incl. θ2 = 0, ±π."""
+    c = np.cos(np.linspace(-math.pi, math.pi, n))
+    J1, J2, J3 = sigma[:3]
+    M = np.empty((n, 2, 2))
+    M[:, 0, 0] = J1 + J2 + J3 * c
+    M[:, 0, 1] = M[:, 1, 0] = J2 + 0.5 * J3 * c
+    M[:, 1, 1] = J2
+    return bool(np.linalg.eigvalsh(M).min() > 0)
+
+
+def test_inertia_is_pd_agrees_with_eigenvalues():
+    rng = np.random.default_rng(57)
+    agree = {True: 0, False: 0}
+    for _ in range(400):
+        s = np.concatenate([rng.normal(size=3) * [0.01, 0.004, 0.008] + [0.005, 0.002, 0.0], rng.normal(size=6)])
+        margin = 4 * s[0] * s[1] - s[2] ** 2
+        if abs(margin) < 1e-9 * (s[:3] ** 2).sum():
+            continue                                       # skip the boundary itself
+        v = bool(inertia_is_pd(s))
+        assert v == pd_on_grid(s), s[:3]
+        agree[v] += 1
+    assert agree[True] > 50 and agree[False] > 50
+    assert inertia_is_pd(J_TABLE1)
+
+
+@pytest.mark.parametrize("margin", [0.05, 0.01, 0.0])
+def test_project_inertia_makes_pd_and_leaves_rest(margin):
+    rng = np.random.default_rng(58)
+    changed_count = 0
+    for _ in range(400):
+        s = np.concatenate([rng.normal(size=3) * 0.01, rng.normal(size=6)])
+        before = s.copy()
+        changed = project_inertia(s, 1e-5, margin)
+        assert inertia_is_pd(s)
+        if margin > 0:      # margin 0: strictly inside by a few ulps only; eigvalsh cannot resolve it
+            assert pd_on_grid(s)
+        np.testing.assert_array_equal(s[3:], before[3:])
+        assert changed == (not np.array_equal(s, before))
+        changed_count += changed
+        # after projection the margin holds: J3² ≤ 4(1 - margin) J1 J2
+        assert s[2] ** 2 <= 4 * (1 - margin) * s[0] * s[1] * (1 + 1e-12)
+        assert s[0] >= 1e-5 and s[1] >= 1e-5
+    assert changed_count > 100
+    J = J_TABLE1.copy()
+    assert not project_inertia(J, 1e-5, margin)           # the true model is left alone
+    np.testing.assert_array_equal(J, J_TABLE1)
