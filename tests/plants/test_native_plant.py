@@ -5,6 +5,7 @@ textbook NumPy RK4 over M, h built from the physical description (tests/referenc
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -30,7 +31,7 @@ def test_energy_conserved_without_friction(rotor):
     for _ in range(3):
         p = NativePlant(arm, friction="none")
         p.reset(rng.uniform(-math.pi, math.pi, 2), rng.uniform(-5, 5, 2))
-        d = arm.model_dump()
+        d = dataclasses.asdict(arm)
         E0 = physical_energy(d, p.q, p.dq, rotor)
         assert energy(p.J, p.q, p.dq, p.armature) == pytest.approx(E0, abs=1e-14)
         for _ in range(1000):                                       # 2 s
