@@ -10,7 +10,6 @@ from pidac.blocks.dac import dac_compose
 from pidac.blocks.filters import LowPassParams
 from pidac.blocks.rls import RLS
 from pidac.sim.scenario import load_scenario
-from pidac.sim.simulate import controller_params
 
 
 def _dac_iterate(lpf_pos, n=40, seed=0):
@@ -23,16 +22,16 @@ def _dac_iterate(lpf_pos, n=40, seed=0):
     ddq_d = rng.normal(size=2)
     lpf_p = LowPassParams(4.0, 2e-3).pack()
     lpf_z = np.zeros(2)
-    mem = np.zeros(6)
+    mem = np.zeros((3, 2))               # rows τ_applied(k-1), v(k-1), d(k-1)
     tau = np.zeros(2)
     tmp = np.zeros((2, 2))
     zero = np.zeros(2)
     accs = []
     for _ in range(n):
-        acc = np.linalg.solve(M, mem[:2] - h)   # the arm's acceleration under the last torque
+        acc = np.linalg.solve(M, mem[0] - h)    # the arm's acceleration under the last torque
         accs.append(acc)
         dac_compose(0, lpf_pos, M, ddq_d, acc, zero, lpf_p, lpf_z, mem, tmp, tau)
-        mem[:2] = tau                           # τ_applied(k-1) for the next sample
+        mem[0] = tau                            # τ_applied(k-1) for the next sample
     return np.array(accs), ddq_d, lpf_p
 
 
@@ -60,7 +59,7 @@ def _inverse_dynamics_peak(arm: ArmParams, amp=0.7, period=5.0):
         q = np.full(2, amp * math.sin(w * t))
         dq = np.full(2, amp * w * math.cos(w * t))
         ddq = np.full(2, -amp * w * w * math.sin(w * t))
-        tau = regressor(q, dq, ddq) @ J + arm.armature() * ddq
+        tau = regressor(q, dq, ddq) @ J + arm.armature * ddq
         peak = np.maximum(peak, np.abs(tau))
     return peak
 
@@ -91,7 +90,7 @@ def test_identification_fed_true_states_recovers_J():
     """The paper's RLS fed exact θ, θ̇, θ̈ (not the ESDS) from a closed-loop run recovers J1..J9."""
     sc = load_scenario("fig7-pidac-vertical").with_(simulation={"friction": "sign"}, payload=[])
     res = pidac.simulate(sc, t_end=6.0)
-    arm = sc.arm
+    arm = sc.arm.runtime()
     J = arm.base_params()
     # the log holds θ at sample instants and τ held over the next sample; recompute θ̇ by the plant
     plant = pidac.plants.native.NativePlant(arm, friction="sign")
@@ -99,9 +98,9 @@ def test_identification_fed_true_states_recovers_J():
     rls = RLS(np.zeros(9), 1e6 * np.eye(9))   # weak prior: P0 = 100 I biases the tiny J4, J6 by ~1e-6
     for k in range(len(res.t) - 1):
         q, dq = plant.q, plant.dq
-        ddq = forward_dynamics(J, q, dq, res.tau[k], armature=arm.armature(), friction="sign")
+        ddq = forward_dynamics(J, q, dq, res.tau[k], armature=arm.armature, friction="sign")
         if min(abs(dq[0]), abs(dq[1])) > 1e-6:          # sign(0) is undefined: skip exact stops
-            rls.update(regressor(q, dq, ddq), res.tau[k] - arm.armature() * ddq)
+            rls.update(regressor(q, dq, ddq), res.tau[k] - arm.armature * ddq)
         plant.step(res.tau[k])
     np.testing.assert_allclose(plant.q, res.theta[-1], atol=1e-9)   # replay matches the logged run
     rel = np.abs(rls.sigma - J) / np.abs(J)
@@ -110,9 +109,9 @@ def test_identification_fed_true_states_recovers_J():
 
 def test_pidac_nominal_M_uses_the_initial_payload():
     sc = load_scenario("fig7-pidac-vertical")
-    cp = controller_params(sc)
+    cp = pidac.Controller.from_scenario(sc)
     assert cp.model.mp == pytest.approx(0.1)
-    assert cp.mass_matrix == "nominal"
+    assert cp.config.mass_matrix == "nominal"
 
 
 def test_payload_change_switches_the_true_parameters():
@@ -155,20 +154,16 @@ def test_too_stiff_friction_smoothing_is_refused_with_the_needed_value():
 
 
 def test_controller_class_replays_the_compiled_loop_bit_for_bit():
-    """Controller.step (flat buffers, Python entry) == the controller inside run_native."""
+    """Controller.step (flat buffers, Python entry, the scenario's reference inside) == the
+    controller inside the compiled loop (pidac.sim.loop.run_compiled)."""
     from pidac.control.controller import Controller
-    from pidac.blocks.reference import reference_into
-    from pidac.sim.simulate import build_run
     sc = load_scenario("fig8-pidac-si-vertical")
     res = pidac.simulate(sc, t_end=3.0)
-    cparams, cp, cs, rp, *_ = build_run(sc, len(res.t))
-    c = Controller(cparams)
-    ref = np.zeros((3, 2))
+    c = Controller.from_scenario(sc)
     out = np.zeros(2)
     taus = np.zeros_like(res.tau)
     for k, t in enumerate(res.t):
-        reference_into(rp, t, ref)
-        taus[k] = c.step(np.ascontiguousarray(res.theta[k]), t, ref, out)
+        taus[k] = c.step(np.ascontiguousarray(res.theta[k]), t, out)
     np.testing.assert_array_equal(taus, res.tau)
     np.testing.assert_array_equal(c.sigma, res.sigma_hat[-1])
     c.reset()

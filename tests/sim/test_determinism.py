@@ -86,6 +86,6 @@ def test_soak_loop_reproduces_simulate_bit_for_bit(scenario_file):
     res = pidac.simulate(str(scenario_file), t_end=T_END)
     chk = run_checked(str(scenario_file), t_end=T_END, keep_state=True, chunk=0.3)
     assert chk.max_error == np.abs(res.error).max(axis=0).tolist()
-    np.testing.assert_array_equal(chk.state[4], res.sigma_hat[-1])
+    np.testing.assert_array_equal(chk.controller.state.sigma, res.sigma_hat[-1])
     np.testing.assert_allclose(chk.rms_error, np.sqrt(np.mean(res.error ** 2, axis=0)), rtol=1e-12)
     assert set(chk.faults) == set(res.summary()["faults"])
