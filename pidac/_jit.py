@@ -8,9 +8,13 @@ source runs as plain Python (the readable path the tests compare against).
 Cache safety: numba keys a cached function on its own source file only, but the closed loop
 inlines kernels from other modules (the controller, the blocks). After an edit of, say,
 ``controller.py`` the cached loop would silently run the old controller. So the cache lives
-in a folder named by a hash of all of pidac's sources: any change to any of them compiles
-afresh. The base folder is ``$NUMBA_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/pidac/numba``
+in a folder named by a hash of the sources of every package that holds kernels
+(:data:`KERNEL_PACKAGES`): any change to any of them compiles afresh. The base folder is ``$NUMBA_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/pidac/numba``
 (``~/.cache/pidac/numba``); folders of other source versions unused for a day are pruned.
+
+No global side effect: numba picks a function's cache folder from ``numba.config.CACHE_DIR``
+when the function is decorated, so :func:`njit` sets it only for that moment and puts the
+previous value back. Other code in the process keeps numba's configuration as it was.
 """
 from __future__ import annotations
 
@@ -28,10 +32,17 @@ __all__ = ["njit", "JIT_DISABLED", "CACHE_DIR", "compiled_entry"]
 JIT_DISABLED = bool(numba.config.DISABLE_JIT)
 
 
+#: the parts of pidac that hold compiled kernels (an edit elsewhere needs no recompile)
+KERNEL_PACKAGES = ("models", "blocks", "control", "plants", "sim")
+
+
 def _source_hash() -> str:
     h = hashlib.sha1()
     here = Path(__file__).parent
-    for f in sorted(here.rglob("*.py")):
+    files = [here / "_jit.py", here / "params.py"]
+    for pkg in KERNEL_PACKAGES:
+        files += sorted((here / pkg).rglob("*.py"))
+    for f in files:
         h.update(str(f.relative_to(here)).encode())
         h.update(f.read_bytes())
     return h.hexdigest()[:16]
@@ -57,7 +68,17 @@ def _cache_dir() -> str:
 
 
 CACHE_DIR = _cache_dir()
-numba.config.CACHE_DIR = CACHE_DIR
+
+
+def _decorate(fn, kw):
+    if not kw.get("cache"):
+        return numba.njit(fn, **kw)
+    old = numba.config.CACHE_DIR
+    numba.config.CACHE_DIR = CACHE_DIR      # read once, by the dispatcher's cache locator
+    try:
+        return numba.njit(fn, **kw)
+    finally:
+        numba.config.CACHE_DIR = old
 
 
 def njit(fn=None, **kw):
@@ -68,8 +89,8 @@ def njit(fn=None, **kw):
     kw.setdefault("fastmath", False)
     kw.setdefault("error_model", "numpy")   # IEEE results for x/0, no per-division branch
     if fn is None:
-        return lambda f: numba.njit(f, **kw)
-    return numba.njit(fn, **kw)
+        return lambda f: _decorate(f, kw)
+    return _decorate(fn, kw)
 
 
 def compiled_entry(kernel, args):

@@ -73,17 +73,24 @@ class Controller:
         set, replaces its payload).
     dt : float
         Sample period T [s] (paper: 2 ms).
-    reference : ReferenceConfig, array (N, 3, n) or callable t -> (3, n), optional
+    reference : ReferenceConfig or array (N, 3, n), optional
         θ_d, θ̇_d, θ̈_d; an array holds one row per sample k·dt. Default: the paper's sine.
+    compiled : bool, optional
+        Run the sample as one compiled kernel (possible on the paper's arm; the default there) or
+        as the phases composed from Python around the model's methods (any model).
     """
 
-    def __init__(self, config: ControllerConfig, model, *, dt: float, reference=None):
+    def __init__(self, config: ControllerConfig, model, *, dt: float, reference=None,
+                 compiled: bool | None = None):
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
         if config.model_payload is not None:
             model = model.with_payload(config.model_payload)
         self.config, self.model, self.dt, self.n = config, model, float(dt), int(model.n)
-        self._compiled = isinstance(model, ArmParams)
+        can = isinstance(model, ArmParams)
+        if compiled and not can:
+            raise ValueError("a compiled controller step exists for the paper's arm only")
+        self._compiled = can if compiled is None else bool(compiled)
         self._rp, self._rtab = _pack_any_reference(reference, self.n, self.dt)
         params = pack_params(config, model, self.dt)
         p = params.pvec.shape[1]
