@@ -261,6 +261,29 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         raise ScenarioError(f"{source}: invalid TOML: {str(e).splitlines()[0]}") from None
     if not data:
         raise ScenarioError(f"{source}: empty scenario file (only comments, no keys)")
-    sc = parse_scenario(data, source=source)
+    base = Path(s).resolve().parent if source == s and Path(s).is_file() else Path(str(_builtin_dir()))
+    sc = parse_scenario(_resolve_files(data, base), source=source)
+    _check_samples(sc, source)
     sc._source = source
     return sc
+
+
+def _resolve_files(data: dict, base: Path) -> dict:
+    """``reference.file`` made absolute, relative to the scenario file's folder."""
+    ref = data.get("reference")
+    if isinstance(ref, dict) and isinstance(ref.get("file"), str) and ref["file"]:
+        f = Path(ref["file"]).expanduser()
+        data = {**data, "reference": {**ref, "file": str(f if f.is_absolute() else (base / f).resolve())}}
+    return data
+
+
+def _check_samples(sc: "Scenario", source: str) -> None:
+    """A samples reference is read and checked now: missing, malformed or too short is an error."""
+    if sc.reference.kind != "samples":
+        return
+    from .trajectory import TrajectoryError, load_samples
+    s = sc.simulation
+    try:
+        load_samples(sc.reference.file, sc.arm.n, s.dt, max(1, int(round(s.t_end / s.dt))))
+    except TrajectoryError as e:
+        raise ScenarioError(f"{source}: reference.file: {e}") from None
