@@ -184,7 +184,8 @@ def test_saturation_with_anti_windup_does_not_wind_up_the_integrator():
     # brings the command below the limit now and then): at most (n - n_sat)·T·max|e|
     unsat = r.samples - r.saturated_samples
     assert abs(I[0]) <= unsat * DT * r.max_error[0], (I, unsat)
-    assert np.all(np.abs(r.controller.state.work[W.MEM_APPLIED]) <= np.array(lim) + 1e-15)   # stored τ(k-1) is the clipped one
+    tau_prev = r.controller.state.work[W.MEM_APPLIED]
+    assert np.all(np.abs(tau_prev) <= np.array(lim) + 1e-15)   # stored τ(k-1) is the clipped one
     # the same limit in the actuator only (the controller does not know): the integrator winds up
     r2 = _gravity_cannot_be_held(lim, controller_knows=False)
     assert "saturated" not in r2.faults

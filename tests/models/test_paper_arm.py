@@ -175,13 +175,15 @@ def test_horizontal_plane_has_no_gravity():
 # a non-finite value or a wrong choice is a ParamError (a ValueError) naming the field; a
 # centre of mass outside its link a ValueError; an unknown field a TypeError.
 @pytest.mark.parametrize("bad, exc, match", [
-    (dict(m1=-0.1), ValueError, r"^m1\b"), (dict(mp=-1e-9), ValueError, r"^mp\b"), (dict(lg1=0.2), ValueError, r"^lg1\b"),
+    (dict(m1=-0.1), ValueError, r"^m1\b"), (dict(mp=-1e-9), ValueError, r"^mp\b"),
+    (dict(lg1=0.2), ValueError, r"^lg1\b"),
     (dict(lg2=0.1500001), ValueError, r"^lg2\b"), (dict(l1=0.0), ValueError, r"^l1\b"),
     (dict(m2=float("nan")), ValueError, r"^m2\b"), (dict(ig1=float("inf")), ValueError, r"^ig1\b"),
     (dict(g=float("nan")), ValueError, r"^g\b"), (dict(cv1=-1.0), ValueError, r"^cv1\b"),
     (dict(rotor_inertia=(-1e-4, 0.0)), ValueError, r"^rotor_inertia\b"),
     (dict(rotor_inertia=(float("nan"), 0.0)), ValueError, r"^rotor_inertia\b"),
-    (dict(torque_limit=(0.0, 1.0)), ValueError, r"^torque_limit\b"), (dict(plane="diagonal"), ValueError, r"^plane\b"),
+    (dict(torque_limit=(0.0, 1.0)), ValueError, r"^torque_limit\b"),
+    (dict(plane="diagonal"), ValueError, r"^plane\b"),
     (dict(unknown_field=1.0), TypeError, "'unknown_field'"), (dict(mass1=0.1), TypeError, "'mass1'"),
 ])
 def test_armparams_rejects(bad, exc, match):

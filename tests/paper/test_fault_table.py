@@ -9,11 +9,11 @@ import pytest
 
 import pidac
 from pidac.cli import main
-from pidac.control.controller import FAULT_BITS
+from pidac import Flag
 from pidac.paper.fault_table import CONTROLLERS, FAULTS, TORQUE_LIMIT, fault_rows, fault_scenario, markdown_table
 from pidac.sim.output import write_run
 from pidac.sim.scenario import ScenarioError, load_scenario
-from pidac.sim.simulate import _fault_pack
+from pidac.sim.faults import fault_pack
 
 T_END = 2.0
 
@@ -51,12 +51,12 @@ def test_spikes_are_flagged_in_the_log_exactly_where_they_happen(tmp_path, ctrl)
     res = pidac.simulate(sc)
     assert "glitch" in res.summary()["faults"] and not res.diverged
     n = res.t.size
-    _, rnd = _fault_pack(sc, n)
+    _, rnd = fault_pack(sc.faults.runtime(), n, sc.arm.n, sc.simulation.seed)
     spikes = set(np.flatnonzero(rnd[:, 0] < sc.faults.spike_prob).tolist()) - {0}
     write_run(res, tmp_path / "run", figures=False)
     with open(tmp_path / "run" / "log.csv") as fh:
         flags = np.array([int(row["fault_flags"]) for row in csv.DictReader(fh)])
-    glitched = set(np.flatnonzero(flags & FAULT_BITS["glitch"]).tolist())
+    glitched = set(np.flatnonzero(flags & Flag.GLITCH).tolist())
     assert glitched == spikes and len(spikes) > 5
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert "glitch" in summary["faults"]

@@ -16,49 +16,80 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from pidac.blocks.online_id import I, IdentificationConfig, online_update
+from pidac.blocks.reference import ReferenceConfig, pack_reference, reference_into
+from pidac.control.config import ControllerConfig
+from pidac.control.controller import Controller
+from pidac.control.layout import JV, MISC, PV, RG, W
+from pidac.control.phases import combine_static_columns, identification_signals
+from pidac.models.paper_arm import (ArmParams, bias, forward_dynamics, inertia_is_pd, project_consistent,
+                                    regressor_into, static_regressor_into)
 from pidac.paper import studies
-from pidac.models.paper_arm import ArmParams, bias, forward_dynamics
-from pidac.control.controller import (C_PROJ, S_TAU, W_ACC, W_QM, W_TAUID, W_VEL, ControllerParams,
-                              IdentParams, _identify, _project)
-from pidac.blocks.rls import inertia_is_pd
 from pidac.plants.native import NativePlant
-from pidac.blocks.reference import default_multisine, pack_reference, reference_into
 from pidac.sim.scenario import ScenarioError, load_scenario
 from pidac.sim.simulate import simulate
 
 DT = 2e-3
 ARM = ArmParams.paper(rotor_inertia=(5e-4, 5e-4))
 J_TRUE = ARM.base_params()
-IA = ARM.armature()
+IA = ARM.armature
 
 
-def _kernel(ident: IdentParams, model=ARM.replace(rotor_inertia=(0.0, 0.0))):
+def _identify(P, S, t, learn=True):
+    """Step 5 of a controller sample on the paper's arm (the identification), composed of the
+    controller's compiled blocks in the order of pidac.control.paper_step.paper_step_arrays:
+    Λ's inputs and τ_id, Λ (with the static columns filtered as columns if asked), the
+    identifier's update, the projection. Reads θ_m, θ̇_e, θ̈_e, τ(k-1) from the rows QM, VEL,
+    ACC, MEM_APPLIED of ``S.work``; returns the fault bits."""
+    wk, Lam = S.work, S.regs[RG.LAM]
+    svf_on = P.idc[I.SIGNALS] != 0.0
+    A, B = P.svf[0:4], P.svf[4]
+    identification_signals(svf_on, A, B, P.jvec[JV.ARM], wk, S.svf, S.misc)
+    qf, dqf, ddqf = wk[W.QF], wk[W.DQF], wk[W.DDQF]
+    regressor_into(qf[0], qf[1], dqf[0], dqf[1], ddqf[0], ddqf[1], Lam)
+    if svf_on and P.idc[I.FILTER_COLUMNS] != 0.0:
+        Ys, Ys_f = S.regs[RG.YS], S.regs[RG.YS_F]
+        static_regressor_into(wk[W.QM, 0], wk[W.QM, 1], wk[W.VEL, 0], wk[W.VEL, 1], Ys)
+        static_regressor_into(qf[0], qf[1], dqf[0], dqf[1], Ys_f)
+        combine_static_columns(A, B, Lam, S.svf, Ys, Ys_f)
+    flags, updated = online_update(P.idc, S.sigma, S.P, S.rls_w, Lam, wk[W.TAU_ID], S.id_ms, P.pvec[PV.SIG0],
+                                   P.pvec[PV.PDIR], P.pvec[PV.FMASK], t, learn, S.misc[MISC.AMAX])
+    if updated and P.idc[I.PROJECTION] != 0.0:
+        project_consistent(S.sigma, S.P, P.idc[I.JMIN], P.idc[I.MARGIN], P.idc[I.PROJECTION] >= 2.0)
+    return flags
+
+
+def _kernel(ident: IdentificationConfig, model=ARM.replace(rotor_inertia=(0.0, 0.0))):
     """The controller's identification kernel with its packed config and fresh state."""
-    cp = ControllerParams(kind="pidac", model=model, model_rotor_inertia=tuple(IA), ident=ident)
-    (cfg, *_x, Ad, Bd, _Jn, arm_model, _tl), cs = cp.pack()
-    sigma, P, W, svf_z, ms, Lam, wk = cs[4], cs[5], cs[6], cs[7], cs[8], cs[9], cs[11]
+    c = Controller(ControllerConfig(kind="pidac", model_rotor_inertia=tuple(IA), identification=ident),
+                   model, dt=DT)
+    P, S = c.params, c.state
+    wk = S.work
 
     def step(q, dq, ddq, tau_prev, t):
-        wk[W_QM, :] = q
-        wk[W_VEL, :] = dq
-        wk[W_ACC, :] = ddq
-        ms[S_TAU:S_TAU + 2] = tau_prev
-        return _identify(cfg, Ad, Bd, _Jn, arm_model, sigma, P, W, svf_z, ms, Lam, wk, t)
+        wk[W.QM, :] = q
+        wk[W.VEL, :] = dq
+        wk[W.ACC, :] = ddq
+        wk[W.MEM_APPLIED, :] = tau_prev
+        return _identify(P, S, t)
 
-    return step, SimpleNamespace(cfg=cfg, sigma=sigma, P=P, Lam=Lam, wk=wk, ms=ms, svf_z=svf_z)
+    return step, SimpleNamespace(cfg=P.idc, sigma=S.sigma, P=S.P, Lam=S.regs[RG.LAM], wk=wk, ms=S.id_ms,
+                                 svf_z=S.svf)
 
 
 def _exciting_states(t_end=8.0):
     """A closed loop (PD + gravity on a distinct multi-sine per joint) on the native plant:
     true θ, θ̇, θ̈ and τ at every sample (θ̈ from the plant's own forward dynamics)."""
-    rp = pack_reference(0.7, 5.0, t_end, 0.5, default_multisine(0.5))
+    rp = pack_reference(ReferenceConfig(amplitude=0.7, period=5.0, identification_phase=t_end,
+                                        multisine_amplitude=0.5), 2, fade=0.5)
+    table = np.zeros((0, 3, 2))
     plant = NativePlant(ARM, dt=DT, substeps=20, friction="sign")   # the regressor's own sign()
     plant.reset()
     ref = np.zeros((3, 2))
     out = []
     for k in range(int(t_end / DT)):
         t = k * DT
-        reference_into(rp, t, ref)
+        reference_into(rp, table, t, ref)
         q, dq = plant.q, plant.dq
         tau = bias(J_TRUE, q, [0.0, 0.0]) + 8.0 * (ref[0] - q) + 0.5 * (ref[1] - dq)
         out.append((t, q, dq, forward_dynamics(J_TRUE, q, dq, tau, IA, friction="sign"), tau))
@@ -69,7 +100,7 @@ def _exciting_states(t_end=8.0):
 # ------------------------------------------------------------------ exact states
 
 def test_identification_fed_true_states_recovers_J():
-    step, st = _kernel(IdentParams(enabled=True))           # the paper's RLS, σ0 = 0, P0 = 100
+    step, st = _kernel(IdentificationConfig(enabled=True))   # the paper's RLS, σ0 = 0, P0 = 100
     for t, q, dq, ddq, tau in _exciting_states():
         step(q, dq, ddq, tau, t)                            # τ paired with the same sample's states
     rel = np.abs(st.sigma - J_TRUE) / J_TRUE
@@ -102,8 +133,8 @@ def _residuals(ident, data):
     R, F = [], []
     for t, q, dq, tau_prev in data:
         step(q, dq, np.zeros(2), tau_prev, t)               # the ESDS θ̈ is not used by "svf"
-        R.append(st.Lam @ J_TRUE - st.wk[W_TAUID])
-        F.append(st.wk[W_TAUID].copy())
+        R.append(st.Lam @ J_TRUE - st.wk[W.TAU_ID])
+        F.append(st.wk[W.TAU_ID].copy())
     return np.array([d[0] for d in data]), np.array(R), np.array(F)
 
 
@@ -116,8 +147,8 @@ def test_svf_consistency_on_a_slow_trajectory(slow_loop):
     """F Λ(F θ) σ ≈ F τ: the residual with the true σ is a small fraction of the torque
     (measured 0.24 % plain, 0.05 % with the gravity and Coulomb columns filtered)."""
     rel = {}
-    for lab, ident in (("svf", IdentParams(enabled=True, signals="svf")),
-                       ("cols", IdentParams(enabled=True, signals="svf", filter_columns=True))):
+    for lab, ident in (("svf", IdentificationConfig(enabled=True, signals="svf")),
+                       ("cols", IdentificationConfig(enabled=True, signals="svf", filter_columns=True))):
         t, R, F = _residuals(ident, slow_loop)
         m = t > 0.3                                          # after the filter's start-up
         rel[lab] = np.sqrt(np.mean(R[m] ** 2)) / np.sqrt(np.mean(F[m] ** 2))
@@ -130,10 +161,10 @@ def test_filter_columns_is_consistent_from_the_first_sample(slow_loop):
     below the detection threshold from the first sample (what is left is the half sample by
     which τ(k-1) lags the ZOH-filtered θ(k)); plain svf needs the warm-up: cos(F θ) is at full
     value at once while F τ starts at 0."""
-    t, R, _ = _residuals(IdentParams(enabled=True, signals="svf", filter_columns=True), slow_loop)
-    t, Rp, _ = _residuals(IdentParams(enabled=True, signals="svf"), slow_loop)
+    t, R, _ = _residuals(IdentificationConfig(enabled=True, signals="svf", filter_columns=True), slow_loop)
+    t, Rp, _ = _residuals(IdentificationConfig(enabled=True, signals="svf"), slow_loop)
     first = t < 0.3
-    assert np.abs(R[first]).max() < IdentParams().detect_threshold
+    assert np.abs(R[first]).max() < IdentificationConfig().detect_threshold
     assert np.abs(Rp[first]).max() > 0.5
 
 
@@ -142,16 +173,16 @@ def test_filter_columns_is_consistent_from_the_first_sample(slow_loop):
 @pytest.mark.parametrize("mode", ["clamp", "consistent"])
 def test_projection_restores_positive_definiteness(mode):
     rng = np.random.default_rng(3)
-    cfg = np.zeros(64)
-    cfg[C_PROJ] = {"clamp": 1.0, "consistent": 2.0}[mode]
-    from pidac.control.controller import C_JMIN, C_MARGIN
-    cfg[C_JMIN], cfg[C_MARGIN] = 1e-5, 0.05
     for _ in range(200):
         s = J_TRUE * rng.uniform(-2, 2, 9)
         A = rng.standard_normal((9, 9))
         P = A @ A.T + 0.1 * np.eye(9)
         s0 = s.copy()
-        _project(s, P, cfg)
+        # the controller's kernel (jmin 1e-5, margin 0.05; "consistent" shifts the others) ...
+        project_consistent(s, P, 1e-5, 0.05, mode == "consistent")
+        # ... and the model's method, on a copy, agree bit for bit
+        np.testing.assert_array_equal(ARM.project(s0, P if mode == "consistent" else None,
+                                                  jmin=1e-5, margin=0.05), s)
         assert inertia_is_pd(s)
         d = s[:3] - s0[:3]
         if mode == "clamp" or not np.any(d):
@@ -179,10 +210,11 @@ def test_change_detection_fires_once_at_the_change(name):
 
 
 def test_tip_mass_reset_direction_is_dsigma_dmp():
-    cp = ControllerParams(model=ARM.replace(rotor_inertia=(0.0, 0.0)),
-                          ident=IdentParams(enabled=True, reset_scope="tip-mass"))
-    from pidac.control.controller import C_TIPDIR
-    d = cp.pack()[0][0][C_TIPDIR:C_TIPDIR + 9]
+    model = ARM.replace(rotor_inertia=(0.0, 0.0))
+    ident = IdentificationConfig(enabled=True, reset_scope="tip-mass")
+    c = Controller(ControllerConfig(identification=ident), model, dt=DT)
+    d = c.params.pvec[PV.PDIR]
+    np.testing.assert_array_equal(d, model.payload_direction())
     l1, l2, g = ARM.l1, ARM.l2, ARM.g
     np.testing.assert_allclose(d, [l1**2, l2**2, 2 * l1 * l2, 0, 0, 0, 0, l1 * g, l2 * g], rtol=1e-12, atol=1e-15)
 
@@ -272,11 +304,13 @@ def test_replay_reproduces_the_run_and_batch_equals_rls_without_prior_effect():
 # ------------------------------------------------------------------ options
 
 def test_defaults_are_the_papers_identification():
-    p = IdentParams()
+    p = IdentificationConfig()
     assert (p.signals, p.sigma0, p.p0, p.forgetting, p.detect, p.projection, p.filter_columns,
-            p.warmup, p.excitation, p.trace_max) == ("esds", "zero", 100.0, 1.0, False, False, False,
-                                                     0.0, 0.0, math.inf)
-    assert ControllerParams().feedforward == "none" and ControllerParams().feedforward_at == "reference"
+            p.warmup, p.excitation, p.trace_bound) == ("esds", "zero", 100.0, 1.0, False, False, False,
+                                                       0.0, 0.0, math.inf)
+    assert p.trace_max is None                  # unbounded is spelled None now (trace_bound = inf)
+    # feedforward_at moved from the controller's options to the identification's
+    assert ControllerConfig().feedforward == "none" and p.feedforward_at == "reference"
 
 
 @pytest.mark.parametrize("bad", [{"refractory": -1.0}, {"blanking": 20.0}, {"reset_scope": "some"},
