@@ -156,10 +156,14 @@ def _cmd_bench(a) -> int:
 
 
 def main(argv=None) -> int:
-    from pydantic import ValidationError
+    try:
+        from pydantic import ValidationError
 
-    from .sim.output import OutputError
-    from .sim.scenario import ScenarioError, one_line
+        from .sim.output import OutputError
+        from .sim.scenario import ScenarioError, one_line
+    except ImportError as e:       # a core-only install: the command line needs the extras
+        print(f"pidac: error: the command line needs {e.name}: pip install 'pidac[all]'", file=sys.stderr)
+        return 2
     try:
         a = _parser().parse_args(argv)
         return {"scenarios": _cmd_scenarios, "run": _cmd_run, "reproduce": _cmd_reproduce,
