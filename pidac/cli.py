@@ -97,6 +97,9 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="timing of the blocks, the controller step and whole runs")
     b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     b.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+
+    from .sweep.cli import add_parser as add_sweep_parser
+    add_sweep_parser(sub)
     return p
 
 
@@ -155,6 +158,11 @@ def _cmd_bench(a) -> int:
     return 0
 
 
+def _cmd_sweep(a) -> int:
+    from .sweep.cli import run
+    return run(a)
+
+
 def main(argv=None) -> int:
     from pydantic import ValidationError
 
@@ -163,7 +171,8 @@ def main(argv=None) -> int:
     try:
         a = _parser().parse_args(argv)
         return {"scenarios": _cmd_scenarios, "run": _cmd_run, "reproduce": _cmd_reproduce,
-                "faults": _cmd_faults, "soak": _cmd_soak, "bench": _cmd_bench}[a.cmd](a)
+                "faults": _cmd_faults, "soak": _cmd_soak, "bench": _cmd_bench,
+                "sweep": _cmd_sweep}[a.cmd](a)
     except BrokenPipeError:        # e.g. `pidac scenarios | head -1`: stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0

@@ -1,0 +1,137 @@
+"""The Dask backend: an existing scheduler (``--scheduler tcp://HOST:PORT``) or a LocalCluster
+of N worker processes on 127.0.0.1 (``--local-cluster N``).
+
+- One task is a chunk of runs (``pidac.sweep.worker.run_chunk``), the same function as the
+  local pool's, so both give the same rows. A task costs about 2 ms of Dask overhead and a
+  15 s run about 30 ms, so tasks of up to 32 runs keep the overhead near 0.2 %.
+- Every worker compiles (or loads from numba's cache) the loop once before its first task:
+  a worker plugin runs one sample of the base scenario in ``setup`` (also on workers that join
+  later) and asks its BLAS for one thread.
+- The LocalCluster binds 127.0.0.1 only: scheduler, nannies and workers; no dashboard, and
+  its HTTP endpoint on a free port, never 8787 (a scheduler takes 8787 unless told otherwise).
+- An unreachable scheduler is a one-line :class:`SweepError` within ``timeout`` seconds (a
+  refused connection at once), before anything is written. The workers of an existing
+  cluster must run the same pidac version as this process.
+"""
+from __future__ import annotations
+
+import logging
+import socket
+
+from distributed import Client, LocalCluster, WorkerPlugin, as_completed
+
+from .spec import SweepError
+from .worker import run_chunk, warm_up
+
+__all__ = ["DaskBackend"]
+
+
+class _WarmUp(WorkerPlugin):
+    """On each worker: one BLAS thread, then one sample of the base (compiles the loop once)."""
+
+    idempotent = False
+
+    def __init__(self, scenario):
+        self.scenario = scenario
+
+    def setup(self, worker):
+        from ..sim.batch import limit_blas_threads
+        limit_blas_threads(1)
+        warm_up(self.scenario)
+
+
+def _version() -> str:
+    import pidac
+    return pidac.__version__
+
+
+def _host_port(address: str) -> tuple[str, int] | None:
+    """(host, port) of a ``tcp://HOST:PORT`` or ``HOST:PORT`` address; None for other protocols."""
+    a = address.strip()
+    if "://" in a:
+        proto, a = a.split("://", 1)
+        if proto != "tcp":
+            return None
+    host, sep, port = a.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise SweepError(f"--scheduler {address!r}: expected tcp://HOST:PORT")
+    return host.strip("[]"), int(port)
+
+
+class DaskBackend:
+    name = "dask"
+
+    def __init__(self, scheduler: str | None = None, local_cluster: int | None = None,
+                 timeout: float = 10.0):
+        if (scheduler is None) == (local_cluster is None):
+            raise SweepError("give either a scheduler address or a LocalCluster size")
+        self.address, self.n_local, self.timeout = scheduler, local_cluster, float(timeout)
+        self.cluster = self.client = self._job = None
+
+    def connect(self) -> DaskBackend:
+        """Start the LocalCluster or reach the scheduler; a one-line error if it cannot."""
+        try:
+            if self.n_local is not None:
+                self.cluster = LocalCluster(
+                    n_workers=self.n_local, threads_per_worker=1, processes=True, host="127.0.0.1",
+                    dashboard_address=None, worker_dashboard_address=None,
+                    scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
+                    silence_logs=logging.ERROR)
+                self.client = Client(self.cluster, timeout=f"{self.timeout}s")
+            else:
+                hp = _host_port(self.address)
+                if hp is not None:
+                    with socket.create_connection(hp, timeout=min(3.0, self.timeout)):
+                        pass
+                self.client = Client(self.address, timeout=f"{self.timeout}s")
+        except SweepError:
+            self.close()
+            raise
+        except (OSError, TimeoutError, ValueError) as e:
+            self.close()
+            where = f"--scheduler {self.address}" if self.n_local is None else "--local-cluster"
+            raise SweepError(f"{where}: cannot connect: {str(e).splitlines()[0] or type(e).__name__}") from None
+        if self.slots() == 0:
+            self.close()
+            raise SweepError(f"--scheduler {self.address}: the scheduler has no workers")
+        return self
+
+    def slots(self) -> int:
+        return sum(self.client.nthreads().values())
+
+    def prepare(self, job) -> None:
+        """Check the workers' pidac, warm each worker up once, send the shared job once."""
+        from .. import __version__
+        where = f"--scheduler {self.address}" if self.n_local is None else "--local-cluster"
+        try:
+            versions = self.client.run(_version)
+        except Exception as e:  # noqa: BLE001 - e.g. pidac not importable on a worker
+            raise SweepError(f"{where}: the workers cannot run pidac ({type(e).__name__}: "
+                             f"{(str(e).splitlines() or [''])[0]})") from None
+        bad = {w: v for w, v in versions.items() if v != __version__}
+        if bad:
+            w, v = next(iter(bad.items()))
+            raise SweepError(f"{where}: worker {w} runs pidac {v}, this is {__version__}")
+        try:
+            self.client.register_plugin(_WarmUp(job.base), name="pidac-sweep-warm-up")
+        except Exception as e:  # noqa: BLE001 - the warm-up run failed on a worker
+            raise SweepError(f"{where}: warming the workers up failed ({type(e).__name__}: "
+                             f"{(str(e).splitlines() or [''])[0]})") from None
+        self._job = self.client.scatter(job, broadcast=True)
+
+    def run(self, job, tasks: list[list]):
+        """Yield each task's rows as it finishes (any order)."""
+        futs = [self.client.submit(run_chunk, self._job, t, pure=False) for t in tasks]
+        try:
+            for f in as_completed(futs):
+                yield f.result()
+        finally:
+            self.client.cancel(futs)
+
+    def close(self) -> None:
+        if self.client is not None:
+            self.client.close(timeout=self.timeout)
+            self.client = None
+        if self.cluster is not None:
+            self.cluster.close(timeout=self.timeout)
+            self.cluster = None
