@@ -3,7 +3,7 @@
 A sweep file (TOML, :mod:`pidac.sweep.spec`) names a base scenario, grid axes (values of any
 scenario key by its dotted path, :mod:`pidac.sweep.paths`), random axes (a distribution and a
 count), a ``perturb`` axis (every plant parameter by ±p %, :mod:`pidac.sweep.perturb`), seeds
-and the metrics to keep. It expands into runs (:mod:`pidac.sweep.expand`) that run on the
+and the metrics to keep. It expands into runs (:mod:`pidac.sweep.points`) that run on the
 local process pool (:mod:`pidac.sweep.pool`) or on Dask (:mod:`pidac.sweep.dask_backend`), in
 chunks, each chunk's rows written as it finishes into ``DIR/results.parquet``
 (:mod:`pidac.sweep.store`), resumable; figures from the Parquet (:mod:`pidac.sweep.plots`).
@@ -19,7 +19,7 @@ import importlib
 
 _WHERE = {"load_sweep": "spec", "parse_sweep": "spec", "builtin_sweeps": "spec", "Sweep": "spec",
           "SweepFile": "spec", "SweepError": "spec", "run_sweep": "run", "read_results": "store",
-          "expand": "expand", "Plan": "expand", "Run": "expand", "plant_parameters": "perturb"}
+          "expand": "points", "Plan": "points", "Run": "points", "plant_parameters": "perturb"}
 
 __all__ = list(_WHERE)
 

@@ -7,6 +7,10 @@ of N worker processes on 127.0.0.1 (``--local-cluster N``).
 - Every worker compiles (or loads from numba's cache) the loop once before its first task:
   a worker plugin runs one sample of the base scenario in ``setup`` (also on workers that join
   later) and asks its BLAS for one thread.
+- The LocalCluster's nannies start their workers by fork where the platform has it (Dask's
+  ``distributed.worker.multiprocessing-method``), as the local pool does: the workers inherit
+  the loop this process has compiled, instead of each importing pidac and loading numba's
+  cache again (seconds per worker on this machine, against a fraction of a second).
 - The LocalCluster binds 127.0.0.1 only: scheduler, nannies and workers; no dashboard, and
   its HTTP endpoint on a free port, never 8787 (a scheduler takes 8787 unless told otherwise).
 - An unreachable scheduler is a one-line :class:`SweepError` within ``timeout`` seconds (a
@@ -16,8 +20,10 @@ of N worker processes on 127.0.0.1 (``--local-cluster N``).
 from __future__ import annotations
 
 import logging
+import multiprocessing as mp
 import socket
 
+import dask
 from distributed import Client, LocalCluster, WorkerPlugin, as_completed
 
 from .spec import SweepError
@@ -66,12 +72,14 @@ class DaskBackend:
         if (scheduler is None) == (local_cluster is None):
             raise SweepError("give either a scheduler address or a LocalCluster size")
         self.address, self.n_local, self.timeout = scheduler, local_cluster, float(timeout)
-        self.cluster = self.client = self._job = None
+        self.cluster = self.client = self._config = None
 
     def connect(self) -> DaskBackend:
         """Start the LocalCluster or reach the scheduler; a one-line error if it cannot."""
         try:
             if self.n_local is not None:
+                if "fork" in mp.get_all_start_methods():
+                    self._config = dask.config.set({"distributed.worker.multiprocessing-method": "fork"})
                 self.cluster = LocalCluster(
                     n_workers=self.n_local, threads_per_worker=1, processes=True, host="127.0.0.1",
                     dashboard_address=None, worker_dashboard_address=None,
@@ -100,7 +108,7 @@ class DaskBackend:
         return sum(self.client.nthreads().values())
 
     def prepare(self, job) -> None:
-        """Check the workers' pidac, warm each worker up once, send the shared job once."""
+        """Check the workers' pidac version; warm each worker up once."""
         from .. import __version__
         where = f"--scheduler {self.address}" if self.n_local is None else "--local-cluster"
         try:
@@ -117,11 +125,10 @@ class DaskBackend:
         except Exception as e:  # noqa: BLE001 - the warm-up run failed on a worker
             raise SweepError(f"{where}: warming the workers up failed ({type(e).__name__}: "
                              f"{(str(e).splitlines() or [''])[0]})") from None
-        self._job = self.client.scatter(job, broadcast=True)
 
     def run(self, job, tasks: list[list]):
         """Yield each task's rows as it finishes (any order)."""
-        futs = [self.client.submit(run_chunk, self._job, t, pure=False) for t in tasks]
+        futs = [self.client.submit(run_chunk, job, t, pure=False) for t in tasks]
         try:
             for f in as_completed(futs):
                 yield f.result()
@@ -135,3 +142,6 @@ class DaskBackend:
         if self.cluster is not None:
             self.cluster.close(timeout=self.timeout)
             self.cluster = None
+        if self._config is not None:
+            self._config.__exit__(None, None, None)       # Dask's configuration as it was
+            self._config = None

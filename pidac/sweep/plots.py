@@ -12,7 +12,7 @@
 Per-joint metrics are combined over the joints: the RMS over joints, sqrt(mean_j x_j²), for
 RMS-type metrics (as the README's RMS "over both joints"), the maximum for ``max_*``. Angles
 (metrics named ``*error*``, rad) are drawn in mrad. A row is placed from its ``run`` number
-and the layout in the file's metadata (:func:`pidac.sweep.expand.decode`).
+and the layout in the file's metadata (:func:`pidac.sweep.points.decode`).
 """
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ from matplotlib import colormaps
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
 
-from .expand import decode
+from .points import decode
 
 __all__ = ["combined", "draw", "plot_dir"]
 

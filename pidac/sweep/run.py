@@ -3,7 +3,7 @@
 Order of work, so that bad input stops before anything is written:
 
 1. read and validate the sweep file against its base scenario (:func:`load_sweep`);
-2. expand it into runs (:func:`pidac.sweep.expand.expand`);
+2. expand it into runs (:func:`pidac.sweep.points.expand`);
 3. check the output folder: writable, and if it holds results, of this same sweep and pidac
    version; those runs are done;
 4. run one sample of the base here (compiles or loads the loop; gives summary.json's fields,
@@ -18,7 +18,7 @@ import json
 import time
 from pathlib import Path
 
-from .expand import Plan, expand
+from .points import Plan, expand
 from .spec import Sweep, SweepError, load_sweep
 from .store import RESULTS, Store
 from .worker import TAIL, Job, warm_up

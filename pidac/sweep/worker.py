@@ -53,7 +53,7 @@ def _message(e: BaseException) -> str:
 
 
 def run_one(job: Job, run) -> dict:
-    """The row of one run (``run``: a :class:`pidac.sweep.expand.Run`)."""
+    """The row of one run (``run``: a :class:`pidac.sweep.points.Run`)."""
     from ..sim.simulate import simulate
     row = {"run": run.run, **run.columns}
     t0 = time.perf_counter()
