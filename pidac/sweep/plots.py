@@ -29,7 +29,7 @@ from matplotlib.figure import Figure
 
 from .points import decode
 
-__all__ = ["combined", "draw", "plot_dir"]
+__all__ = ["combined", "draw", "heatmap_figure", "plot_dir"]
 
 MAX_PANELS = 12
 
@@ -109,7 +109,8 @@ def _ticks(ax, axis: str, labels: list[str]):
                                    rotation=45 if axis == "x" and max(map(len, labels)) > 4 else 0)
 
 
-def _heatmap(rows: _Rows, path: Path, title: str) -> None:
+def heatmap_figure(rows: _Rows, title: str) -> Figure:
+    """The heatmap (see the module's doc) as a matplotlib Figure."""
     info = rows.info
     keys, labels, sizes = info["grid_keys"], info["grid_labels"], info["layout"]["grid"]
     _, (values, text) = rows.first()
@@ -149,7 +150,7 @@ def _heatmap(rows: _Rows, path: Path, title: str) -> None:
         ax.set_visible(False)
     fig.colorbar(im, ax=axes[:len(facets)].tolist(), label=f"mean {text}", shrink=0.9)
     fig.suptitle(f"{title}: × diverged, ! error, grey: no ok run", fontsize=9)
-    fig.savefig(path, dpi=110)
+    return fig
 
 
 def _xvalues(info) -> tuple[np.ndarray, bool]:
@@ -245,7 +246,7 @@ def draw(table, info: dict, folder: Path) -> list[str]:
     names = []
     ngrid = len(info["layout"]["grid"])
     if ngrid >= 2:
-        _heatmap(rows, folder / "heatmap.png", title)
+        heatmap_figure(rows, title).savefig(folder / "heatmap.png", dpi=110)
         names.append("heatmap.png")
     elif ngrid == 1:
         _line(rows, folder / "line.png", title)
