@@ -51,6 +51,7 @@ def _sweep_file(folder: Path, n: int, t_end: float) -> Path:
 
 
 def _timed_sweep(folder: Path, n: int, t_end: float, tag: str, **kw) -> dict:
+    """One sweep of ``n`` runs end to end (``run_sweep``, no figures): wall, per run, load."""
     from pidac.sweep import run_sweep
     f = _sweep_file(folder, n, t_end)
     load0 = _load()
@@ -82,6 +83,7 @@ def _fit(points: list[dict]) -> dict:
 
 
 def _simulate_many(n: int, t_end: float) -> dict:
+    """The sweep's scenarios built directly and run by :func:`pidac.simulate_many`."""
     from pidac.sim.batch import simulate_many
     from pidac.sim.scenario import load_scenario
     base = load_scenario(SCENARIO)
@@ -95,6 +97,7 @@ def _simulate_many(n: int, t_end: float) -> dict:
 
 
 def measure(quick: bool = False) -> dict:
+    """All the figures of the module's doc (``quick``: 0.5 s runs, N of 20 and 40, no scale run)."""
     from pidac.sim.batch import default_workers
     if quick:
         ns, n_dask, n_many, n_scale, t_end = (20, 40), 40, 20, None, 0.5

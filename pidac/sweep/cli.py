@@ -27,6 +27,7 @@ def _count(s: str) -> int:
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
+    """Add ``sweep`` to the ``pidac`` subcommands (called by ``pidac.cli``)."""
     p = sub.add_parser("sweep", help="many runs over grids, random draws and model errors, into Parquet")
     p.add_argument("sweep", nargs="?", help="sweep TOML file, or the name of a built-in sweep")
     p.add_argument("--out", metavar="DIR", help="output folder: results.parquet and figures (rerun to resume)")
@@ -50,6 +51,7 @@ def _usage_error(msg: str):
 
 
 def _list() -> int:
+    """Print each built-in sweep: its name, its number of runs, its description."""
     from .spec import builtin_sweeps, load_sweep
     for n in builtin_sweeps():
         sw = load_sweep(n)

@@ -65,6 +65,8 @@ def _host_port(address: str) -> tuple[str, int] | None:
 
 
 class DaskBackend:
+    """Runs a sweep's chunks on Dask: ``connect``, ``slots`` (worker threads), ``prepare`` (version
+    check, warm-up), ``run`` (rows as tasks finish), ``close`` (client, then the LocalCluster)."""
     name = "dask"
 
     def __init__(self, scheduler: str | None = None, local_cluster: int | None = None,
@@ -136,6 +138,7 @@ class DaskBackend:
             self.client.cancel(futs)
 
     def close(self) -> None:
+        """Close the client and a LocalCluster started here, each within ``timeout`` s."""
         if self.client is not None:
             self.client.close(timeout=self.timeout)
             self.client = None

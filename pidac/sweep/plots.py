@@ -4,8 +4,8 @@
   panel per value of the further grid axes; colour: the first kept metric averaged over the
   cell's ok runs (seeds, Monte Carlo samples); a cell with diverged runs is marked ×
   (``×k/n`` when only k of its n runs diverged), one with errors !, one with no ok run grey;
-- one grid axis: ``line.png``, the mean against the axis, the band from min to max, × where
-  runs diverged;
+- one grid axis: ``line.png``, the mean against the axis, the band (categories: bars) from
+  min to max, × where runs diverged;
 - Monte Carlo (random or perturb axes) or seeds alone: ``histograms.png``, one histogram per
   grid point, for up to four kept metrics.
 
@@ -59,6 +59,7 @@ def combined(table, name: str) -> np.ndarray | None:
 
 
 def _label(name: str, joints: bool) -> tuple[str, float]:
+    """Axis text and scale of a metric (rad → mrad for errors)."""
     scale, unit = (1e3, " [mrad]") if "error" in name else (1.0, "")
     how = (" (max over joints)" if name.startswith("max") else " (RMS over joints)") if joints else ""
     return f"{name}{unit}{how}", scale
@@ -93,6 +94,7 @@ class _Rows:
 
 
 def _norm(values):
+    """Colour scale of the heatmap: logarithmic when the values span more than a decade."""
     v = np.asarray([x for x in values if np.isfinite(x)])
     if v.size == 0:
         return Normalize(0, 1)
@@ -154,6 +156,8 @@ def heatmap_figure(rows: _Rows, title: str) -> Figure:
 
 
 def _xvalues(info) -> tuple[np.ndarray, bool]:
+    """x of the line plot: the grid values if they are numbers (or the same number on every
+    joint), else the positions 0, 1, ... of categories; and whether they are numbers."""
     vals = info["spec"]["grid"][0]["values"]
 
     def num(v):
@@ -169,6 +173,7 @@ def _xvalues(info) -> tuple[np.ndarray, bool]:
 
 
 def _line(rows: _Rows, path: Path, title: str) -> None:
+    """``line.png``: the first kept metric against the one grid axis (see the module's doc)."""
     info = rows.info
     x, numeric = _xvalues(info)
     _, (values, text) = rows.first()
@@ -182,8 +187,12 @@ def _line(rows: _Rows, path: Path, title: str) -> None:
             v = values[ok]
             stats.append((v.mean(), v.min(), v.max()) if v.size else (math.nan,) * 3)
         mean, lo, hi = np.array(stats).T
-        ax.plot(x, mean, "o-", ms=4, label=f"mean {text}")
-        ax.fill_between(x, lo, hi, alpha=0.25, label="min to max")
+        if numeric:
+            ax.plot(x, mean, "o-", ms=4, label=f"mean {text}")
+            ax.fill_between(x, lo, hi, alpha=0.25, label="min to max")
+        else:                       # categories: no line between them
+            ax.errorbar(x, mean, yerr=[mean - lo, hi - mean], fmt="o", capsize=4,
+                        label=f"mean {text}, bar: min to max")
         fin = mean[np.isfinite(mean)]
         if fin.size and fin.min() > 0 and fin.max() / fin.min() > 20:
             ax.set_yscale("log")
@@ -197,6 +206,7 @@ def _line(rows: _Rows, path: Path, title: str) -> None:
                     fontsize=7, ha="center", transform=ax.get_xaxis_transform())
     if not numeric:
         ax.set_xticks(x, info["grid_labels"][0], fontsize=7)
+        ax.set_xlim(-0.5, len(x) - 0.5)
     ax.set_xlabel(info["grid_keys"][0], fontsize=8)
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
@@ -205,6 +215,7 @@ def _line(rows: _Rows, path: Path, title: str) -> None:
 
 
 def _histograms(rows: _Rows, path: Path, title: str) -> None:
+    """``histograms.png``: per kept metric, one histogram per grid point (see the module's doc)."""
     info = rows.info
     sizes, labels = info["layout"]["grid"], info["grid_labels"]
     points = list(itertools.product(*[range(n) for n in sizes]))

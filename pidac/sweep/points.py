@@ -37,6 +37,7 @@ class Run:
 
 @dataclass(frozen=True)
 class Plan:
+    """The runs of a sweep in run order, the layout that numbers them, the key column stems."""
     runs: list[Run]
     layout: dict          # {"grid": [values per axis], "mc": samples, "seeds": count}
     stems: list[str]      # key column stems in order (a per-joint key spreads as stem_1, stem_2)

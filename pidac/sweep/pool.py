@@ -43,6 +43,7 @@ def progress_bar(total: int, enabled: bool):
 
 
 def _watch_parent(period: float = 0.5) -> None:
+    """A daemon thread that ends this worker within ``period`` s once its parent is gone."""
     ppid = os.getppid()
 
     def watch():
@@ -54,6 +55,7 @@ def _watch_parent(period: float = 0.5) -> None:
 
 
 def _worker_init() -> None:
+    """Pool worker start: one BLAS thread, Ctrl-C left to the parent, the parent watched."""
     _batch()._worker_init()                 # one BLAS thread
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _watch_parent()

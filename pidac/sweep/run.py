@@ -65,6 +65,7 @@ def make_backend(workers: int | None = None, scheduler: str | None = None,
 
 
 def _check_metrics(sw: Sweep, fields: dict) -> None:
+    """Every kept metric is a field of summary.json (``fields``: a one-sample summary)."""
     for m in sw.spec.metrics:
         if m not in fields:
             raise SweepError(f"{sw.source}: metrics: {m!r} is not a field of summary.json "

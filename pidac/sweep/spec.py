@@ -81,6 +81,7 @@ def _shape(v) -> str:
 
 
 class GridAxis(_M):
+    """A grid axis: ``key`` (dotted path) takes each of ``values`` in turn; ``labels`` name them."""
     key: str
     values: list[Any]
     labels: list[str] | None = None
@@ -114,6 +115,9 @@ _DIST_PARAMS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "lognorma
 
 
 class RandomAxis(_M):
+    """A random axis: ``count`` seeded draws of ``key`` from ``distribution``:
+    uniform U(low, high); normal N(mean, std²); lognormal exp(mu + sigma·N(0, 1)) (NumPy's
+    ``Generator`` parametrisation, in the key's own unit)."""
     key: str
     distribution: Literal["uniform", "normal", "lognormal"]
     count: int = Field(ge=1, le=MAX_RUNS)
@@ -158,11 +162,13 @@ class RandomAxis(_M):
 
 
 class Perturb(_M):
+    """Every plant parameter scaled by f ~ U(1 - percent/100, 1 + percent/100), ``count`` samples."""
     percent: float = Field(gt=0, lt=100, description="± p % on every plant parameter")
     count: int = Field(ge=1, le=MAX_RUNS)
 
 
 class SweepFile(_M):
+    """The sweep file as written (see the module's doc); validated alone, without the base."""
     name: str | None = Field(None, min_length=1, max_length=100)
     description: str = ""
     base: str = Field(min_length=1)
@@ -257,6 +263,7 @@ def _loc(loc) -> str:
 
 
 def _one_line(err: ValidationError, source: str) -> str:
+    """The first pydantic error as one line: ``source: grid[1].values: what is wrong``."""
     e = err.errors()[0]
     msg = e["msg"].replace("\n", " ")
     if msg.startswith("Value error, "):
@@ -333,6 +340,7 @@ def parse_sweep(data: dict, *, text: str = "", source: str = "sweep", folder: Pa
 
 
 def _base(spec: SweepFile, source: str, folder: Path | None) -> Scenario:
+    """The base scenario (by name, or a path relative to the sweep file) with ``set`` applied."""
     b = spec.base
     if folder is not None and (b.endswith(".toml") or "/" in b):
         b = str(folder / b)

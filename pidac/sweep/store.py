@@ -54,6 +54,7 @@ def _table(rows: list[dict]) -> pa.Table:
 
 
 def _rank(name: str, stems: list[str]) -> tuple[int, int]:
+    """Sort key of a column: (its stem's place, the joint number of ``stem_j``, 0 for ``stem``)."""
     for i, st in enumerate(stems):
         if name == st:
             return i, 0
@@ -88,6 +89,7 @@ def _meta_of(path: Path) -> dict:
 
 
 def _check_meta(old: dict, new: dict | None, where: Path) -> None:
+    """A folder's results may be continued only by the same sweep and pidac version."""
     if "pidac.sweep_id" not in old:
         raise SweepError(f"--out {where.parent}: {where.name} is not from pidac sweep; use another folder")
     if new is None:

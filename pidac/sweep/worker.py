@@ -46,6 +46,7 @@ def metric_columns(name: str, v) -> dict:
 
 
 def _message(e: BaseException) -> str:
+    """An exception as the error row's one line (at most 300 characters)."""
     from ..sim.scenario import ScenarioError
     text = str(e) if isinstance(e, ScenarioError) else f"{type(e).__name__}: {e}"
     line = (text.strip().splitlines() or [type(e).__name__])[0]
