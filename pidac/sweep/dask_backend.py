@@ -74,7 +74,9 @@ class DaskBackend:
         if (scheduler is None) == (local_cluster is None):
             raise SweepError("give either a scheduler address or a LocalCluster size")
         self.address, self.n_local, self.timeout = scheduler, local_cluster, float(timeout)
-        self.cluster = self.client = self._config = None
+        self.cluster: LocalCluster | None = None
+        self.client: Client | None = None
+        self._config = None
 
     def connect(self) -> DaskBackend:
         """Start the LocalCluster or reach the scheduler; a one-line error if it cannot."""

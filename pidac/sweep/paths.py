@@ -40,7 +40,8 @@ def split(path: str) -> list[str | int]:
 def lookup(base: dict, path: str):
     """The base value at ``path`` (``base`` is ``Scenario.model_dump()``); :class:`PathError`
     names the first part that does not exist, and the nearest keys that do."""
-    node, seen = base, []
+    node = base
+    seen: list = []
     for p in split(path):
         where = ".".join(map(str, seen)) or "the scenario"
         if isinstance(node, dict):

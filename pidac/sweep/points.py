@@ -73,10 +73,8 @@ def _mc_samples(sw: Sweep, dump: dict) -> list[list[tuple[str, object, object]]]
             j = 0
             for key, k in sw.perturbed:
                 b = paths.lookup(dump, key)
-                if isinstance(b, (list, tuple)):
-                    v = [float(x * y) for x, y in zip(b, f[m, j:j + k])]
-                else:
-                    v = float(b * f[m, j])
+                v: float | list[float] = ([float(x * y) for x, y in zip(b, f[m, j:j + k])]
+                                          if isinstance(b, (list, tuple)) else float(b * f[m, j]))
                 samples[m].append((key, v, v))
                 j += k
     return samples

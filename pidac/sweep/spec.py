@@ -325,7 +325,7 @@ def parse_sweep(data: dict, *, text: str = "", source: str = "sweep", folder: Pa
         raise SweepError(f"{source}: {e}") from None
     base = _base(spec, source, folder)
     _check_axes(spec, base, source)
-    perturbed = ()
+    perturbed: tuple[tuple[str, int], ...] = ()
     if spec.perturb is not None:
         taken = spec.set_keys()
         perturbed = tuple((k, n) for k, n in plant_parameters(base)
@@ -379,9 +379,9 @@ def _check_axes(spec: SweepFile, base: Scenario, source: str) -> None:
         bv = find(f"grid[{i}]", a.key)
         for v in a.values:
             check(f"grid[{i}]", a.key, bv, v)
-    for i, a in enumerate(spec.random):
-        bv = find(f"random[{i}]", a.key)
+    for i, r in enumerate(spec.random):
+        bv = find(f"random[{i}]", r.key)
         if not (_num(bv) or (isinstance(bv, (list, tuple)) and bv and all(_num(x) for x in bv))):
-            raise SweepError(f"{source}: random[{i}]: {a.key} holds {paths.label(bv)!r}, "
+            raise SweepError(f"{source}: random[{i}]: {r.key} holds {paths.label(bv)!r}, "
                              "not a number: a random axis needs a numeric key")
-        check(f"random[{i}]", a.key, bv, a.centre())
+        check(f"random[{i}]", r.key, bv, r.centre())

@@ -146,7 +146,7 @@ class Store:
         self._tables: list[pa.Table] = []
         self._parts: list[Path] = []
         self._last_merge = time.monotonic()
-        self._lock = None
+        self._lock: int | None = None
         self._dirty = False
 
     def existing(self) -> set[int]:

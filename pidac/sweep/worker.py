@@ -10,6 +10,7 @@ import json
 import time
 from dataclasses import dataclass
 from numbers import Real
+from typing import TYPE_CHECKING
 
 __all__ = ["TAIL", "Job", "metric_columns", "run_chunk", "run_one", "warm_up"]
 
@@ -17,10 +18,14 @@ TAIL = ("diverged", "status", "error", "faults", "wall_s")   # always kept, last
 _MAX_MSG = 300
 
 
+if TYPE_CHECKING:
+    from ..sim.scenario import Scenario
+
+
 @dataclass(frozen=True)
 class Job:
     """What every run of a sweep shares: the base scenario (``set`` applied) and the metrics."""
-    base: object            # pidac.Scenario
+    base: Scenario
     metrics: tuple[str, ...]
 
 
