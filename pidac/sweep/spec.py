@@ -318,7 +318,7 @@ def load_sweep(name_or_path: str | Path) -> Sweep:
 def parse_sweep(data: dict, *, text: str = "", source: str = "sweep", folder: Path | None = None) -> Sweep:
     """Validate a sweep given as a dict (as read from TOML); raises :class:`SweepError`."""
     try:
-        spec = SweepFile.model_validate(data)
+        spec = SweepFile.model_validate(data, strict=True)   # as scenarios: "3" is not 3
     except ValidationError as err:
         raise SweepError(_one_line(err, source)) from None
     except paths.PathError as e:

@@ -76,6 +76,7 @@ def test_grid_value_the_scenario_rejects_names_key_and_value():
     ({"grid": [{"key": "controller.kd", "values": [1.0], "labels": ["a", "b"]}]}, "labels"),
     ({"perturb": {"percent": 150, "count": 4}}, "percent"),
     ({"gird": []}, "gird: unknown key"),
+    ({"perturb": {"percent": 10, "count": "4"}}, "perturb.count"), ({"draw_seed": 1.5}, "draw_seed"),
     ({"set": {"controller": {"kdd": 1}}}, "set:"),
 ])
 def test_other_bad_files(data, what):
