@@ -1,0 +1,197 @@
+"""The driver interface a real arm implements, and the safe-stop policy that guards it.
+
+A :class:`Driver` is three calls, made once per sample by the real-time loop
+(:func:`pidac.rt.loop.run_loop`)::
+
+    t, q = driver.read()     # encoder angles q (n,) [rad] and the time t [s] they were taken
+    driver.write(tau)        # torque command (n,) [N m], held by the actuator until the next
+    driver.close()
+
+``read`` never blocks for long and may return the previous reading again (stale): the loop
+tells a fresh reading by a larger ``t``. Optional extras the loop uses when present:
+``brake()`` (engage the brakes), ``events()`` (link events since the last call, a list of
+``(kind, detail, count)``), ``session`` (changes when the plant restarts) and ``lost()``
+(commands the far end reports lost since the last call).
+
+The :class:`Supervisor` applies a :class:`SafeStopPolicy` every sample. It acts on
+
+- a sample without a fresh reading (a lost or late packet): ``on_lost`` (default hold: the
+  last command is written again and the controller is not stepped, as a dropped sample in
+  :func:`pidac.simulate`'s fault model);
+- no fresh reading for ``timeout`` seconds, or a plant restart: ``on_timeout`` (brake);
+- more than ``loss_limit`` of the last ``loss_window`` samples lost: ``on_loss`` (brake);
+  the fault table measures 1 % dropped samples survivable and 5 % divergent, so the default
+  limit is 2 %;
+- a non-finite torque from the controller: ``on_nonfinite`` (hold the last finite torque);
+- the controller's input-fault flags (:data:`pidac.control.flags.INPUT_FAULTS`) raised on
+  ``fault_samples`` consecutive samples: ``on_fault`` (brake).
+
+A stop other than a single-sample hold puts the loop in the safe state; it resumes, with the
+controller reset (its memory is stale), after ``resume_samples`` consecutive fresh readings
+with the loss rate back under half the limit.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from ..control.flags import INPUT_FAULTS, describe_flags
+
+__all__ = [
+    "ACTION_NAMES",
+    "BRAKE",
+    "HOLD",
+    "STEP",
+    "ZERO",
+    "Driver",
+    "SafeStopPolicy",
+    "Supervisor",
+    "actuate",
+]
+
+STEP, HOLD, ZERO, BRAKE = 0, 1, 2, 3
+ACTION_NAMES = {STEP: "step", HOLD: "hold", ZERO: "zero", BRAKE: "brake"}
+_ACTIONS = {"hold": HOLD, "zero": ZERO, "brake": BRAKE}
+
+
+@runtime_checkable
+class Driver(Protocol):
+    """What the real-time loop needs from an arm (see the module docstring)."""
+
+    def read(self) -> tuple[float, np.ndarray]:
+        """(t [s], q (n,) [rad]): the latest encoder reading, possibly the previous one again."""
+
+    def write(self, tau) -> None:
+        """Command the torque tau (n,) [N m] until the next write."""
+
+    def close(self) -> None:
+        """Release the arm (the far end applies its own safe state)."""
+
+
+@dataclass(frozen=True)
+class SafeStopPolicy:
+    """What the loop does on each kind of trouble (actions: "hold", "zero", "brake")."""
+    on_lost: str = "hold"
+    on_timeout: str = "brake"
+    on_loss: str = "brake"
+    on_nonfinite: str = "hold"
+    on_fault: str = "brake"
+    timeout: float = 0.02              # s without a fresh reading
+    loss_window: int = 250             # samples
+    loss_limit: float = 0.02           # fraction of the window
+    fault_samples: int = 25            # consecutive samples with input-fault flags
+    fault_mask: int = int(INPUT_FAULTS)
+    resume_samples: int = 50           # consecutive fresh readings before resuming
+
+    def __post_init__(self):
+        for k in ("on_lost", "on_timeout", "on_loss", "on_nonfinite", "on_fault"):
+            if getattr(self, k) not in _ACTIONS:
+                raise ValueError(f"safe-stop {k} must be one of {sorted(_ACTIONS)}, got {getattr(self, k)!r}")
+        if not (math.isfinite(self.timeout) and self.timeout > 0):
+            raise ValueError(f"safe-stop timeout must be finite and > 0 s, got {self.timeout}")
+        if not 0 <= self.loss_limit < 1:
+            raise ValueError(f"safe-stop loss_limit must be in [0, 1), got {self.loss_limit}")
+        for k in ("loss_window", "fault_samples", "resume_samples"):
+            if int(getattr(self, k)) != getattr(self, k) or getattr(self, k) < 1:
+                raise ValueError(f"safe-stop {k} must be an integer >= 1, got {getattr(self, k)}")
+
+
+class Supervisor:
+    """The safe-stop state machine: :meth:`before` each sample, :meth:`after` a controller step.
+
+    ``events`` collects ``(kind, detail)`` of the current sample (the loop empties it);
+    ``stops`` counts the entries into the safe state.
+    """
+
+    def __init__(self, policy: SafeStopPolicy = SafeStopPolicy()):
+        self.p = policy
+        self._ring = np.zeros(policy.loss_window, dtype=np.int64)
+        self._i = 0
+        self._lost_sum = 0
+        self._fault_run = 0
+        self._good = 0
+        self._last_fresh: int | None = None
+        self.stopped: str | None = None       # reason while in the safe state
+        self._action = BRAKE
+        self.stops = 0
+        self.events: list = []
+
+    def _stop(self, reason: str, action: str) -> None:
+        if self.stopped is None:
+            self.stops += 1
+            self.events.append(("safe_stop", f"{reason}: {action}"))
+        self.stopped = reason
+        self._action = _ACTIONS[action]
+        self._good = 0
+
+    def before(self, now_ns: int, fresh: bool, restart: bool = False, lost: int = 0) -> tuple[int, bool]:
+        """This sample's action (STEP, HOLD, ZERO, BRAKE) and whether to reset the controller first.
+
+        fresh: a new reading arrived; restart: the plant restarted; lost: packets the link
+        lost this sample besides a missing reading (e.g. commands the far end never got).
+        """
+        p = self.p
+        k = (0 if fresh else 1) + int(lost)
+        self._lost_sum += k - int(self._ring[self._i])
+        self._ring[self._i] = k
+        self._i = (self._i + 1) % p.loss_window
+        if fresh:
+            self._last_fresh = now_ns
+        limit = p.loss_limit * p.loss_window
+        if restart:
+            self.events.append(("restart", "the plant restarted"))
+            self._stop("plant restart", p.on_timeout)
+        if self._last_fresh is not None and now_ns - self._last_fresh > p.timeout * 1e9:
+            self._stop(f"no reading for {p.timeout * 1e3:g} ms", p.on_timeout)
+        elif self._lost_sum > limit:
+            self._stop(f"{self._lost_sum} of the last {p.loss_window} samples lost", p.on_loss)
+        if self.stopped is not None:
+            self._good = self._good + 1 if fresh else 0
+            if self._good >= p.resume_samples and self._lost_sum <= 0.5 * limit:
+                self.events.append(("resume", f"after {self.stopped}"))
+                self.stopped = None
+                self._fault_run = 0
+                return STEP, True
+            return self._action, False
+        return (STEP, False) if fresh else (_ACTIONS[p.on_lost], False)
+
+    def after(self, tau: np.ndarray, flags: int) -> int:
+        """Check a controller step's torque and flags: STEP, or the action that replaces it."""
+        p = self.p
+        if not np.all(np.isfinite(tau)):
+            self.events.append(("nonfinite_command", f"torque {np.asarray(tau).tolist()} not sent"))
+            if p.on_nonfinite != "hold":
+                self._stop("non-finite command", p.on_nonfinite)
+            return _ACTIONS[p.on_nonfinite]
+        if int(flags) & p.fault_mask:
+            self._fault_run += 1
+            if self._fault_run >= p.fault_samples:
+                names = ", ".join(describe_flags(int(flags) & p.fault_mask))
+                self._stop(f"controller faults ({names}) for {self._fault_run} samples", p.on_fault)
+                return self._action
+        else:
+            self._fault_run = 0
+        return STEP
+
+
+def actuate(driver, action: int, tau: np.ndarray, last: np.ndarray) -> np.ndarray:
+    """Write what ``action`` asks for; returns the torque written (NaN where a brake acts).
+
+    STEP writes ``tau``, HOLD the last torque written, ZERO zeros, BRAKE calls
+    ``driver.brake()`` (zero torque on a driver without brakes).
+    """
+    if action == STEP:
+        driver.write(tau)
+        return tau
+    if action == HOLD:
+        driver.write(last)
+        return last
+    zero = np.zeros_like(last)
+    if action == BRAKE and hasattr(driver, "brake"):
+        driver.brake()
+        return np.full_like(last, np.nan)
+    driver.write(zero)
+    return zero
