@@ -87,8 +87,8 @@ def run_control(scenario, host: str, port: int, out=None,
     summary = summarize(sc, log, drv.stats(), truth, grant=grant,
                         load={"before": list(load[0]), "after": list(load[1])},
                         lockstep=drv.lockstep)
-    stamp, arrival = drv.arrivals()
+    stamp, arrival, missing = drv.arrivals()
     if out is not None:
         write_outputs(Path(out), sc, log, truth, summary, figure=options.figure,
-                      extra={"truth_stamp": stamp, "truth_arrival": arrival})
+                      extra={"truth_stamp": stamp, "truth_arrival": arrival, "truth_missing": missing})
     return ControlRun(summary, log, truth)

@@ -28,7 +28,9 @@ The :class:`Supervisor` applies a :class:`SafeStopPolicy` every sample. It acts 
 
 A stop other than a single-sample hold puts the loop in the safe state; it resumes, with the
 controller reset (its memory is stale), after ``resume_samples`` consecutive fresh readings
-with the loss rate back under half the limit.
+with the loss rate back under half the limit. A stop soon after a resume (within twice the
+wait) doubles the wait for the next resume, up to ``resume_max`` samples, so a fault that
+persists (a plant that diverged) does not make the loop cycle.
 """
 from __future__ import annotations
 
@@ -85,6 +87,7 @@ class SafeStopPolicy:
     fault_samples: int = 25            # consecutive samples with input-fault flags
     fault_mask: int = int(INPUT_FAULTS)
     resume_samples: int = 50           # consecutive fresh readings before resuming
+    resume_max: int = 5000             # the longest wait after repeated stops [samples]
 
     def __post_init__(self):
         for k in ("on_lost", "on_timeout", "on_loss", "on_nonfinite", "on_fault"):
@@ -94,7 +97,7 @@ class SafeStopPolicy:
             raise ValueError(f"safe-stop timeout must be finite and > 0 s, got {self.timeout}")
         if not 0 <= self.loss_limit < 1:
             raise ValueError(f"safe-stop loss_limit must be in [0, 1), got {self.loss_limit}")
-        for k in ("loss_window", "fault_samples", "resume_samples"):
+        for k in ("loss_window", "fault_samples", "resume_samples", "resume_max"):
             if int(getattr(self, k)) != getattr(self, k) or getattr(self, k) < 1:
                 raise ValueError(f"safe-stop {k} must be an integer >= 1, got {getattr(self, k)}")
 
@@ -116,12 +119,19 @@ class Supervisor:
         self._last_fresh: int | None = None
         self.stopped: str | None = None       # reason while in the safe state
         self._action = BRAKE
+        self._k = 0                           # samples seen
+        self._need = policy.resume_samples
+        self._resumed_at = -10**9
         self.stops = 0
         self.events: list = []
 
     def _stop(self, reason: str, action: str) -> None:
         if self.stopped is None:
             self.stops += 1
+            if self._k - self._resumed_at < 2 * self._need:
+                self._need = min(2 * self._need, self.p.resume_max)
+            elif self._k - self._resumed_at > 10 * self._need:
+                self._need = self.p.resume_samples
             self.events.append(("safe_stop", f"{reason}: {action}"))
         self.stopped = reason
         self._action = _ACTIONS[action]
@@ -134,6 +144,7 @@ class Supervisor:
         lost this sample besides a missing reading (e.g. commands the far end never got).
         """
         p = self.p
+        self._k += 1
         k = (0 if fresh else 1) + int(lost)
         self._lost_sum += k - int(self._ring[self._i])
         self._ring[self._i] = k
@@ -150,9 +161,10 @@ class Supervisor:
             self._stop(f"{self._lost_sum} of the last {p.loss_window} samples lost", p.on_loss)
         if self.stopped is not None:
             self._good = self._good + 1 if fresh else 0
-            if self._good >= p.resume_samples and self._lost_sum <= 0.5 * limit:
+            if self._good >= self._need and self._lost_sum <= 0.5 * limit:
                 self.events.append(("resume", f"after {self.stopped}"))
                 self.stopped = None
+                self._resumed_at = self._k
                 self._fault_run = 0
                 return STEP, True
             return self._action, False

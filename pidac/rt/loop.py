@@ -225,7 +225,7 @@ def _log_sample(log, i, d, rel, w, t, q, tau, sent, action, fresh, stepped, rese
     log.reset[i] = reset
     log.seq[i] = seq
     log.session[i] = sess
-    if not fresh and i > 0:
+    if not fresh and i > 0 and seq >= 0:      # the reading after the last fresh one was due
         log.expect[i] = log.seq[i - 1] + 1 if log.fresh[i - 1] else log.expect[i - 1]
     log.count = i + 1
 

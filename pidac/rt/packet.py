@@ -8,7 +8,7 @@ Every packet is one UDP datagram, little-endian, laid out as::
     5      1     kind       1 HELLO, 2 STATE, 3 COMMAND, 4 BYE
     6      1     n          joints in the body (1..64); 0 for HELLO and BYE
     7      1     mode       COMMAND: 0 torque, 1 zero torque, 2 brake; STATE: status bits
-                            (1 lockstep, 2 braked, 4 watchdog fired); 0 otherwise
+                            (1 lockstep, 2 braked, 4 watchdog fired, 8 plant diverged); 0 otherwise
     8      4     session    server session id (a fresh random number per plant start); 0 in HELLO
     12     4     seq        STATE: plant sample index k; COMMAND: the k of the STATE it answers
     16     8     t          plant time k·T [s] (float64)
@@ -46,6 +46,7 @@ __all__ = [
     "MODE_ZERO",
     "STATE",
     "ST_BRAKED",
+    "ST_DIVERGED",
     "ST_LOCKSTEP",
     "ST_WATCHDOG",
     "VERSION",
@@ -61,7 +62,7 @@ VERSION = 1
 HELLO, STATE, COMMAND, BYE = 1, 2, 3, 4
 KIND_NAMES = {HELLO: "HELLO", STATE: "STATE", COMMAND: "COMMAND", BYE: "BYE"}
 MODE_TORQUE, MODE_ZERO, MODE_BRAKE = 0, 1, 2
-ST_LOCKSTEP, ST_BRAKED, ST_WATCHDOG = 1, 2, 4
+ST_LOCKSTEP, ST_BRAKED, ST_WATCHDOG, ST_DIVERGED = 1, 2, 4, 8
 MAX_JOINTS = 64
 
 _HEAD = struct.Struct("<4sBBBBIIdQ")      # 32 bytes

@@ -16,8 +16,9 @@ Lockstep mode: the plant advances one sample per COMMAND, as fast as commanded; 
 command (the client retrying) makes the server send the current STATE again.
 
 Both modes: payload changes of the scenario happen at their plant times; BRAKE locks the
-joints (θ̇ = 0, θ held) until the next torque command; no valid command for ``watchdog``
-seconds brakes the arm (status bit ST_WATCHDOG); silence for ``session_idle`` seconds or a BYE
+joints (θ̇ = 0, θ held) until the next torque command; no command applied for ``watchdog``
+seconds brakes the arm (status bit ST_WATCHDOG); a plant past ``simulation.bound`` or with a
+non-finite state is locked for good (status bit ST_DIVERGED); silence for ``session_idle`` seconds or a BYE
 ends the session. A malformed datagram is counted with its reason and otherwise ignored.
 """
 from __future__ import annotations
@@ -45,7 +46,7 @@ class ServerOptions:
     lockstep: bool = False
     faults: LinkFaults | None = None
     busy_ns: int = 200_000
-    watchdog: float = 0.1
+    watchdog: float = 0.05
     session_idle: float = 1.0
     idle_exit: float | None = None     # exit after this long without a session
     max_sessions: int | None = None
@@ -112,7 +113,8 @@ class _Session:
 
     def status(self) -> int:
         return ((pk.ST_LOCKSTEP if self.lockstep else 0) | (pk.ST_BRAKED if self.braked else 0)
-                | (pk.ST_WATCHDOG if self.watchdog else 0))
+                | (pk.ST_WATCHDOG if self.watchdog else 0)
+                | (pk.ST_DIVERGED if self.diverged_at is not None else 0))
 
     def state_packet(self) -> bytes:
         return pk.encode(pk.STATE, session=self.id, seq=self.k, t=self.t, stamp=now_ns(),
@@ -120,11 +122,17 @@ class _Session:
                          late=self.late, duplicated=self.dup, lag_ns=self.lag_ns)
 
     def command(self, p: pk.Packet, now: int, tick_ns: int | None) -> str:
-        """Apply a COMMAND of this session; returns what it was ("applied", "late", ...)."""
-        self.last_cmd = now
+        """Apply a COMMAND of this session; returns what it was ("applied", "late", ...).
+
+        Only an applied command, or a BRAKE however late (braking is always safe), feeds the
+        watchdog.
+        """
         if p.seq > self.k:
             self.bad["command for a sample not yet sent"] += 1
             return "bad"
+        if p.mode == pk.MODE_BRAKE:
+            self.last_cmd = now
+            self.braked = True
         if p.seq < self.k:
             self.late += 1
             return "late"
@@ -133,6 +141,7 @@ class _Session:
             return "duplicate"
         if tick_ns is not None:
             self.lag_ns = now - tick_ns
+        self.last_cmd = now
         self.watchdog = False
         if p.mode == pk.MODE_BRAKE:
             self.braked = True

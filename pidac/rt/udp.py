@@ -76,6 +76,7 @@ class UdpDriver:
         self.log_q = np.zeros((capacity, self.n))
         self.log_stamp = np.zeros(capacity, np.int64)     # server's clock at sending [ns]
         self.log_arrival = np.zeros(capacity, np.int64)   # this end's clock when read [ns]
+        self.log_missing = np.zeros(capacity, np.int64)   # server's count of commands missing
         self.log_n = 0
 
     # ---------------------------------------------------------------- connection
@@ -140,6 +141,9 @@ class UdpDriver:
             self.counts["reordered"] += 1
             self.counts["late"] += 1
             return False
+        for bit, kind in ((pk.ST_WATCHDOG, "server_watchdog"), (pk.ST_DIVERGED, "plant_diverged")):
+            if p.mode & bit and not self.status & bit:
+                self._events.append((kind, f"plant server status at t = {p.t:.3f} s", 1))
         self.seq, self.t, self.status, self.lag_ns = p.seq, p.t, p.mode, p.lag_ns
         self.q[:] = p.values
         self._srv = (p.missing, p.late, p.duplicated)
@@ -176,6 +180,7 @@ class UdpDriver:
             self.log_session[i], self.log_seq[i], self.log_t[i] = p.session, p.seq, p.t
             self.log_q[i] = p.values
             self.log_stamp[i], self.log_arrival[i] = p.stamp, now_ns()
+            self.log_missing[i] = p.missing
             self.log_n = i + 1
 
     def _hello_if_silent(self) -> None:
@@ -270,7 +275,8 @@ class UdpDriver:
         return self.log_session[:n], self.log_seq[:n], self.log_t[:n], self.log_q[:n]
 
     def arrivals(self):
-        """(server's send stamp, arrival here) [ns] of every unique STATE received; the
-        difference is the one-way latency only when both ends share a clock (one host)."""
+        """(server's send stamp, arrival here) [ns] and the server's count of commands missing
+        so far, of every unique STATE received; stamp and arrival differ by the one-way latency
+        only when both ends share a clock (one host)."""
         n = self.log_n
-        return self.log_stamp[:n], self.log_arrival[:n]
+        return self.log_stamp[:n], self.log_arrival[:n], self.log_missing[:n]
