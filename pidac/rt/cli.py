@@ -17,7 +17,9 @@ COMMANDS = ("plant-server", "control")
 
 
 def _num(name: str, lo: float, hi: float, integer: bool = False, lo_open: bool = False):
+    """An argparse type: a number (an integer if ``integer``) in [lo, hi] (lo open if ``lo_open``)."""
     def parse(s: str):
+        """The value of ``s``, or an ArgumentTypeError naming the option and its range."""
         try:
             v = int(s) if integer else float(s)
         except ValueError:
@@ -25,12 +27,14 @@ def _num(name: str, lo: float, hi: float, integer: bool = False, lo_open: bool =
             raise argparse.ArgumentTypeError(f"{name} must be {kind}, got {s!r}") from None
         ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi
         if not ok:
-            raise argparse.ArgumentTypeError(f"{name} must be in {'(' if lo_open else '['}{lo:g}, {hi:g}], got {s!r}")
+            lb = "(" if lo_open else "["
+            raise argparse.ArgumentTypeError(f"{name} must be in {lb}{lo:g}, {hi:g}], got {s!r}")
         return v
     return parse
 
 
 def _hostport(s: str):
+    """``HOST:PORT`` → (host, port), the port in [1, 65535] (IPv6 hosts may be in brackets)."""
     host, sep, port = s.rpartition(":")
     if not sep or not host:
         raise argparse.ArgumentTypeError(f"--connect must be HOST:PORT, got {s!r}")
@@ -44,6 +48,7 @@ def _hostport(s: str):
 
 
 def _timing_options(p) -> None:
+    """The options both subcommands share: busy-wait tail, SCHED_FIFO and its priority, CPUs."""
     p.add_argument("--busy-wait", type=_num("--busy-wait", 0, 2000), default=200.0, metavar="US",
                    help="spin this long before each deadline [µs] (default 200)")
     p.add_argument("--fifo", action="store_true", help="ask for SCHED_FIFO (falls back quietly)")
@@ -89,7 +94,8 @@ def add_parser(sub) -> None:
     c.add_argument("--window", type=_num("--window", 0, 10000, lo_open=True), default=400.0, metavar="US",
                    help="start watching for a sample's reading this long before its time [µs] (default 400)")
     c.add_argument("--lead", type=_num("--lead", 0, 10000), default=150.0, metavar="US",
-                   help="lock the phase so readings arrive this long before the sample's time [µs] (default 150)")
+                   help="lock the phase so readings arrive this long before the sample's time "
+                        "[µs] (default 150)")
     for k, d in (("timeout", "brake"), ("loss", "brake"), ("fault", "brake")):
         c.add_argument(f"--on-{k}", choices=["hold", "zero", "brake"], default=d,
                        help=f"safe-stop action on {k} (default {d})")
@@ -102,11 +108,13 @@ def add_parser(sub) -> None:
 
 
 def _user_error(msg: str):
+    """A one-line user error for ``pidac.cli`` (printed as ``pidac: error: ...``, exit 2)."""
     from ..cli import UserError
     return UserError(msg)
 
 
 def _server(a) -> int:
+    """``pidac plant-server``: serve until SIGTERM/SIGINT, ``--idle-exit`` or ``--max-sessions``."""
     from .client import load_scenario_any
     from .link import LinkFaults
     from .server import PlantServer, ServerOptions, serve_forever_line
@@ -141,6 +149,7 @@ def _server(a) -> int:
 
 
 def _control(a) -> int:
+    """``pidac control``: one run, its files, and one line on stdout."""
     from .client import ClientOptions, run_control
     from .driver import SafeStopPolicy
     from .loop import LoopOptions

@@ -90,6 +90,7 @@ class SafeStopPolicy:
     resume_max: int = 5000             # the longest wait after repeated stops [samples]
 
     def __post_init__(self):
+        """Reject unknown actions and out-of-range limits (one-line ValueError)."""
         for k in ("on_lost", "on_timeout", "on_loss", "on_nonfinite", "on_fault"):
             if getattr(self, k) not in _ACTIONS:
                 raise ValueError(f"safe-stop {k} must be one of {sorted(_ACTIONS)}, got {getattr(self, k)!r}")
@@ -110,6 +111,7 @@ class Supervisor:
     """
 
     def __init__(self, policy: SafeStopPolicy = SafeStopPolicy()):
+        """A supervisor in the running state, with an empty loss window."""
         self.p = policy
         self._ring = np.zeros(policy.loss_window, dtype=np.int64)
         self._i = 0
@@ -126,6 +128,7 @@ class Supervisor:
         self.events: list = []
 
     def _stop(self, reason: str, action: str) -> None:
+        """Enter (or stay in) the safe state for ``reason`` with ``action``; back off repeated stops."""
         if self.stopped is None:
             self.stops += 1
             if self._k - self._resumed_at < 2 * self._need:

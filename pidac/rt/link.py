@@ -40,6 +40,7 @@ class LinkFaults:
     hold_max: float = 0.01
 
     def __post_init__(self):
+        """Reject probabilities outside [0, 1], a delay outside [0, 10] s, an empty window."""
         for k in ("loss", "duplicate", "reorder"):
             v = getattr(self, k)
             if not 0 <= v <= 1:
@@ -51,6 +52,7 @@ class LinkFaults:
 
     @property
     def any(self) -> bool:
+        """True if any fault is switched on."""
         return self.loss > 0 or self.delay > 0 or self.duplicate > 0 or self.reorder > 0
 
 
@@ -66,10 +68,12 @@ class _Direction:
         self.dropped = self.duplicated = self.reordered = self.delayed = 0
 
     def _push(self, due, data, addr):
+        """Queue ``data`` for ``addr`` at ``due`` [ns] (ties keep their order)."""
         self.n += 1
         heapq.heappush(self.queue, (due, self.n, data, addr))
 
     def offer(self, data, addr, t: float, now: int) -> None:
+        """Decide the fate of one datagram at plant time ``t`` (module docstring) and queue it."""
         f = self.f
         if not (f.any and f.start <= t < f.end):
             self._push(now, data, addr)
@@ -92,12 +96,14 @@ class _Direction:
                 self._release_held(due)
 
     def _release_held(self, due):
+        """Queue the datagram held back for reordering, due at ``due`` [ns]."""
         if self.held is not None:
             data, addr, _ = self.held
             self.held = None
             self._push(due, data, addr)
 
     def due(self, now: int) -> list:
+        """The datagrams due at ``now`` [ns], in order; a datagram held too long is released."""
         if self.held is not None and now - self.held[2] >= self.f.hold_max * 1e9:
             self._release_held(now)
         out = []
@@ -107,12 +113,14 @@ class _Direction:
         return out
 
     def next_due(self) -> int | None:
+        """When the next queued or held datagram is due [ns], or None."""
         cands = [self.queue[0][0]] if self.queue else []
         if self.held is not None:
             cands.append(self.held[2] + int(self.f.hold_max * 1e9))
         return min(cands) if cands else None
 
     def counts(self) -> dict:
+        """What this direction did: dropped, duplicated, reordered, delayed datagrams."""
         return {"dropped": self.dropped, "duplicated": self.duplicated,
                 "reordered": self.reordered, "delayed": int(self.delayed)}
 
@@ -157,8 +165,10 @@ class FaultyLink:
         return self.inc.due(now)
 
     def next_due_ns(self) -> int | None:
+        """When the next delayed datagram of either direction is due [ns], or None."""
         a, b = self.out.next_due(), self.inc.next_due()
         return b if a is None else a if b is None else min(a, b)
 
     def counts(self) -> dict:
+        """Per direction (to_client, to_server): what the link did to the datagrams."""
         return {"to_client": self.out.counts(), "to_server": self.inc.counts()}

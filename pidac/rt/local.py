@@ -19,6 +19,7 @@ __all__ = ["LocalServer"]
 
 
 def _child(sc, options, conn, fifo: bool, cpus) -> None:
+    """The child process: bind, report the address (or the error), serve, report the sessions."""
     from .timing import request_realtime
     try:
         srv = PlantServer(sc, options)
@@ -49,6 +50,7 @@ class LocalServer:
         self._p = self._conn = None
 
     def start(self) -> LocalServer:
+        """Fork the child and wait for its address (``start_timeout``); returns self."""
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe(duplex=False)
         self._p = ctx.Process(target=_child, args=(self.sc, self.options, child, self.fifo, self.cpus),

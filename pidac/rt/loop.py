@@ -34,7 +34,12 @@ import numpy as np
 from .driver import BRAKE, STEP, SafeStopPolicy, Supervisor, actuate
 from .timing import now_ns, sleep_until
 
-__all__ = ["LoopOptions", "RunLog", "run_loop"]
+#: per-sample link and safety events, one bit each (RunLog.link)
+LINK_BITS = {"stale": 1, "late": 2, "duplicate": 4, "reordered": 8, "malformed": 16, "restart": 32,
+             "commands_lost": 64, "server_watchdog": 128, "plant_diverged": 256, "safe_stop": 512,
+             "resume": 1024, "nonfinite_command": 2048, "relock": 4096, "overrun": 8192}
+
+__all__ = ["LINK_BITS", "LoopOptions", "RunLog", "run_loop"]
 
 
 @dataclass(frozen=True)
@@ -71,12 +76,14 @@ class RunLog:
     seq: np.ndarray = None             # the reading's seq (-1 if the driver has none)
     session: np.ndarray = None         # the driver's session (0 if it has none)
     expect: np.ndarray = None          # seq expected when no fresh reading came (-1 otherwise)
+    link: np.ndarray = None            # OR of LINK_BITS of the sample's events
     events: list = field(default_factory=list)   # (i, release ns, kind, detail)
     count: int = 0
     skipped: int = 0
     safe_stops: int = 0
 
     def __post_init__(self):
+        """Allocate every array for ``size`` samples of ``n`` joints (NaN where "not set")."""
         s, n = self.size, self.n
         for k in ("sched", "deadline", "release", "written"):
             setattr(self, k, np.zeros(s, np.int64))
@@ -93,9 +100,10 @@ class RunLog:
         self.seq = np.full(s, -1, np.int64)
         self.session = np.zeros(s, np.int64)
         self.expect = np.full(s, -1, np.int64)
+        self.link = np.zeros(s, np.int64)
 
     ARRAYS = ("sched", "deadline", "release", "written", "t", "q", "tau_ctl", "tau_sent", "flags", "action",
-              "fresh", "early", "stepped", "reset", "seq", "session", "expect")
+              "fresh", "early", "stepped", "reset", "seq", "session", "expect", "link")
 
     def arrays(self) -> dict:
         """The filled part of every array, by name."""
@@ -110,7 +118,8 @@ class _Phase:
         self.waits = hasattr(driver, "wait") and o.pace and not getattr(driver, "lockstep", False)
         self.D = T - 2 * o.lead_ns if self.waits else T // 2
         if self.D - o.budget_ns <= 0:
-            raise ValueError(f"loop timing: T - 2·lead - budget = {(self.D - o.budget_ns) / 1e3:g} µs leaves no time")
+            raise ValueError(f"loop timing: T - 2·lead - budget = {(self.D - o.budget_ns) / 1e3:g} µs "
+                             "leaves no time")
         self.driver = driver
         self.n_early = 0
         self.search = False
@@ -186,7 +195,8 @@ def run_loop(driver, ctl, samples: int, dt: float, policy: SafeStopPolicy = Safe
         fresh = restart or t > t_prev
         if fresh:
             t_prev = t
-        action, reset = sup.before(rel, fresh, restart, driver.lost() if has_lost else 0)
+        lost = driver.lost() if has_lost else 0
+        action, reset = sup.before(rel, fresh, restart, lost)
         tau = nan
         stepped = action == STEP
         reset = reset and stepped
@@ -203,17 +213,26 @@ def run_loop(driver, ctl, samples: int, dt: float, policy: SafeStopPolicy = Safe
         _log_sample(log, i, d, rel, now_ns(), t, q, tau, sent, action, fresh, stepped, reset,
                     getattr(driver, "seq", -1), sess or 0)
         log.early[i] = pace.early
+        first = len(log.events)
+        if lost:
+            log.events.append((i, rel, "commands_lost", f"{lost} command(s) did not act on the plant"))
         log.events.extend((i, rel, kind, detail) for kind, detail in sup.events)
         sup.events.clear()
         if has_events:
             log.events.extend((i, rel, kind, detail) for kind, detail, _ in driver.events())
         pace.next(fresh, log.events, i, rel)
         pace.skip_overrun(log, i, rel)
+        bits = 0 if fresh else LINK_BITS["stale"]
+        for e in log.events[first:]:
+            bits |= LINK_BITS.get(e[2], 0)
+        log.link[i] = bits
     log.safe_stops = sup.stops
     return log
 
 
 def _log_sample(log, i, d, rel, w, t, q, tau, sent, action, fresh, stepped, reset, seq, sess):
+    """Store sample i in the log; a sample without a fresh reading expects the seq after the
+    last fresh one."""
     log.sched[i], log.release[i], log.written[i] = d, rel, w
     log.t[i] = t
     log.q[i] = q

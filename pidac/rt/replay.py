@@ -31,6 +31,7 @@ class ReplayResult:
 
     @property
     def identical(self) -> bool:
+        """True when every torque and flag word matched."""
         return self.torque_mismatches == 0 and self.flag_mismatches == 0
 
 
@@ -44,6 +45,7 @@ def load_log(folder) -> tuple[dict, dict]:
 
 
 def _bits(x: np.ndarray) -> np.ndarray:
+    """The IEEE-754 bit patterns of ``x`` as int64 (compares -0.0 and NaN payloads too)."""
     return np.ascontiguousarray(x, dtype=np.float64).view(np.int64)
 
 

@@ -26,6 +26,7 @@ import numpy as np
 
 __all__ = [
     "deadline_misses",
+    "per_sample",
     "period_errors",
     "plot_jitter",
     "reference_angles",
@@ -58,7 +59,7 @@ def period_errors(release_ns: np.ndarray, T: float) -> np.ndarray:
     return np.diff(np.asarray(release_ns, np.int64)).astype(float) * 1e-9 - T
 
 
-def deadline_misses(arrays: dict, T: float, received: set, skipped: int = 0) -> np.ndarray:
+def deadline_misses(arrays: dict, received: set) -> np.ndarray:
     """Per-sample miss flags (see the module docstring); ``received``: {(session, seq)} seen."""
     late_write = arrays["written"] > arrays["deadline"]
     stale_not_lost = np.zeros_like(late_write)
@@ -78,7 +79,20 @@ def rms_error(sc, t: np.ndarray, q: np.ndarray) -> tuple[list, int]:
     return np.sqrt(np.mean(e[ok] ** 2, axis=0)).tolist(), int(ok.sum())
 
 
+def per_sample(log, truth, T: float) -> dict:
+    """Derived columns of the log: compute time and period [s] (the first period is T) and
+    the deadline-miss flag of every sample."""
+    a = log.arrays()
+    rel = a["release"]
+    period = np.full(rel.size, T)
+    period[1:] = np.diff(rel) * 1e-9
+    received = set(zip(truth[0].tolist(), truth[1].tolist()))
+    return {"compute_s": (a["written"] - rel) * 1e-9, "period_s": period,
+            "deadline_miss": deadline_misses(a, received)}
+
+
 def _pct(x: np.ndarray, p: float) -> float:
+    """The p-th percentile of ``x``, NaN if empty."""
     return float(np.percentile(x, p)) if x.size else math.nan
 
 
@@ -87,11 +101,9 @@ def summarize(sc, log, link: dict, truth, *, grant=None, load=None, lockstep=Fal
     a = log.arrays()
     T = float(sc.simulation.dt)
     perr = np.abs(period_errors(a["release"], T))
-    comp = (a["written"] - a["release"]) * 1e-9
-    sess, seq, tt, qq = truth
-    received = set(zip(sess.tolist(), seq.tolist()))
-    miss = deadline_misses(a, T, received, log.skipped)
-    rms, used = rms_error(sc, tt, qq)
+    cols = per_sample(log, truth, T)
+    comp, miss = cols["compute_s"], cols["deadline_miss"]
+    rms, used = rms_error(sc, truth[2], truth[3])
     kinds = Counter(e[2] for e in log.events)
     actions = np.bincount(a["action"].astype(np.int64), minlength=4)
     out = {
@@ -153,7 +165,8 @@ def write_outputs(out, sc, log, truth, summary: dict, *, figure: bool = True, ex
     with atomic_dir(out) as tmp:
         (tmp / "summary.json").write_text(to_json(summary) + "\n")
         s, q, t, th = truth
-        np.savez(tmp / "log.npz", **log.arrays(), truth_session=s, truth_seq=q, truth_t=t,
+        np.savez(tmp / "log.npz", **log.arrays(), **per_sample(log, truth, T),
+                 truth_session=s, truth_seq=q, truth_t=t,
                  truth_q=th, skipped=np.int64(log.skipped), safe_stops=np.int64(log.safe_stops),
                  **(extra or {}))
         t0 = int(log.release[0]) if log.count else 0

@@ -88,9 +88,11 @@ class _Session:
 
     @property
     def t(self) -> float:
+        """Plant time of sample k: k·T [s] (the product, as pidac.simulate computes it)."""
         return self.k * self.dt
 
     def _apply_events(self) -> None:
+        """Payload changes due by t (t ≥ t_change - 1e-12 s, as pidac.simulate)."""
         while self.events and self.t >= self.events[0][0] - 1e-12:
             self.plant.set_payload(self.events.pop(0)[1])
 
@@ -112,11 +114,13 @@ class _Session:
         self._apply_events()
 
     def status(self) -> int:
+        """STATE status bits: ST_LOCKSTEP, ST_BRAKED, ST_WATCHDOG, ST_DIVERGED."""
         return ((pk.ST_LOCKSTEP if self.lockstep else 0) | (pk.ST_BRAKED if self.braked else 0)
                 | (pk.ST_WATCHDOG if self.watchdog else 0)
                 | (pk.ST_DIVERGED if self.diverged_at is not None else 0))
 
     def state_packet(self) -> bytes:
+        """STATE k: θ(kT), status, the command counters and the last command lag."""
         return pk.encode(pk.STATE, session=self.id, seq=self.k, t=self.t, stamp=now_ns(),
                          values=self.plant.q, mode=self.status(), missing=self.missing,
                          late=self.late, duplicated=self.dup, lag_ns=self.lag_ns)
@@ -152,6 +156,7 @@ class _Session:
         return "applied"
 
     def summary(self) -> dict:
+        """JSON-friendly counts of the session."""
         return {"session": self.id, "samples": self.k + 1, "t_end": self.t,
                 "commands_missing": self.missing, "commands_late": self.late,
                 "commands_duplicated": self.dup, "malformed": dict(self.bad),
@@ -184,9 +189,11 @@ class PlantServer:
         self._stop.set()
 
     def close(self) -> None:
+        """Close the socket."""
         self.sock.close()
 
     def _decode(self, data, n, where: Counter):
+        """Decode ``data`` or count the reason it is malformed in ``where`` (then None)."""
         try:
             return pk.decode(data, expect_n=n)
         except pk.PacketError as e:
@@ -248,6 +255,7 @@ class PlantServer:
         return advanced
 
     def _idle_check(self, s: _Session, now: int) -> None:
+        """Watchdog brake after ``watchdog`` s without an applied command; end after ``session_idle`` s."""
         quiet = now - s.last_cmd
         if quiet > self.o.watchdog * 1e9 and not s.braked:
             s.braked = s.watchdog = True

@@ -76,6 +76,7 @@ class Grant:
     note: str
 
     def as_dict(self) -> dict:
+        """The grant as a plain dict."""
         return asdict(self)
 
 

@@ -67,6 +67,7 @@ class UdpDriver:
         self._cmd_lost_seen = 0
         self._cmd_lost_done = 0
         self.counts = Counter()
+        self._unused = 0                 # STATEs accepted since the last read()
         self.malformed = Counter()
         self._events: list = []
         self._sessions: list = []        # (id, first seq, last seq, unique received)
@@ -92,6 +93,7 @@ class UdpDriver:
                        f"{self.sock.getpeername()[1]} within {timeout:g} s")
 
     def _send(self, data: bytes) -> None:
+        """Send one datagram; a refused or full socket is counted, never raised (UDP may drop)."""
         try:
             self.sock.send(data)
         except OSError:                   # refused (no server yet) or buffer full: UDP drops
@@ -99,6 +101,7 @@ class UdpDriver:
 
     @property
     def lockstep(self) -> bool:
+        """True when the server said it runs in lockstep."""
         return bool(self.status & pk.ST_LOCKSTEP)
 
     # ---------------------------------------------------------------- receiving
@@ -117,6 +120,7 @@ class UdpDriver:
         return fresh
 
     def _accept(self, data) -> bool:
+        """Classify one datagram (module docstring); True if it is a newer STATE of the session."""
         try:
             p = pk.decode(data, expect_n=self.n)
         except pk.PacketError as e:
@@ -124,22 +128,23 @@ class UdpDriver:
             self._events.append(("malformed", str(e), 1))
             return False
         if p.kind != pk.STATE:
-            self.malformed[f"unexpected {pk.KIND_NAMES[p.kind]} from the server"] += 1
+            why = f"unexpected {pk.KIND_NAMES[p.kind]} from the server"
+            self.malformed[why] += 1
+            self._events.append(("malformed", why, 1))
             return False
         if p.session != self.session:
             if p.session in self._old_sessions:
-                self.counts["late"] += 1
+                self._count("late", f"STATE {p.seq} of the ended session {p.session:08x}")
                 return False
             self._new_session(p.session)
-        key = p.seq
-        if key in self._seen:
-            self.counts["duplicates"] += 1
+        if p.seq in self._seen:
+            self._count("duplicates", f"STATE {p.seq} again", "duplicate")
             return False
-        self._seen.add(key)
+        self._seen.add(p.seq)
         self._record(p)
         if p.seq < self.seq:
-            self.counts["reordered"] += 1
-            self.counts["late"] += 1
+            self._count("reordered", f"STATE {p.seq} after {self.seq}")
+            self._count("late", f"STATE {p.seq} after {self.seq}")
             return False
         for bit, kind in ((pk.ST_WATCHDOG, "server_watchdog"), (pk.ST_DIVERGED, "plant_diverged")):
             if p.mode & bit and not self.status & bit:
@@ -152,9 +157,16 @@ class UdpDriver:
         self._cmd_lost = max(0, self._sent_session - p.seq + p.missing)
         self._last_state_ns = now_ns()
         self.counts["states"] += 1
+        self._unused += 1
         return True
 
+    def _count(self, key: str, detail: str, kind: str | None = None) -> None:
+        """Count ``key`` and log an event ``kind`` (default ``key``)."""
+        self.counts[key] += 1
+        self._events.append((kind or key, detail, 1))
+
     def _new_session(self, sid: int) -> None:
+        """The plant restarted: start counting the new session, remember the old one."""
         if self.session:
             self._old_sessions.add(self.session)
             self._close_session()
@@ -165,12 +177,14 @@ class UdpDriver:
         self._sessions.append([sid, None, None, 0])
 
     def _close_session(self) -> None:
+        """Add the ended session's server counters (and commands lost) to the totals."""
         for k, v in zip(("commands_missing", "commands_late", "commands_duplicated"), self._srv):
             self._srv_done[k] += v
         self._srv_done["commands_lost"] += max(0, self._cmd_lost - self._srv[1])
         self._srv = (0, 0, 0)
 
     def _record(self, p: pk.Packet) -> None:
+        """Keep the STATE's true angles and its seq range for the lost-packet count."""
         s = self._sessions[-1]
         s[1] = p.seq if s[1] is None else min(s[1], p.seq)
         s[2] = p.seq if s[2] is None else max(s[2], p.seq)
@@ -184,6 +198,7 @@ class UdpDriver:
             self.log_n = i + 1
 
     def _hello_if_silent(self) -> None:
+        """HELLO again (at most every ``hello_interval``) while no STATE arrives."""
         now = now_ns()
         if (now - self._last_state_ns > self.hello_interval * 1e9
                 and now - self._last_hello_ns > self.hello_interval * 1e9):
@@ -201,14 +216,21 @@ class UdpDriver:
         return False, False
 
     def read(self) -> tuple[float, np.ndarray]:
-        """(t, θ) of the newest STATE (the previous one again if none arrived)."""
+        """(t, θ) of the newest STATE (the previous one again if none arrived); the newer
+        STATEs that arrived since the last read but one are counted late (never used)."""
         self._drain()
         if self.lockstep and self._answered >= 0 and self.seq <= self._answered:
             self._await_reply()
         self._hello_if_silent()
+        if self._unused > 1:
+            self.counts["late"] += self._unused - 1
+            self._events.append(("late", f"{self._unused - 1} STATE(s) before {self.seq} never used",
+                                 self._unused - 1))
+        self._unused = 0
         return self.t, self.q
 
     def _await_reply(self) -> None:
+        """Lockstep: wait for the reply to the last command, repeating it every ``retry`` s."""
         end = now_ns() + int(self.lockstep_timeout * 1e9)
         while self.seq <= self._answered and now_ns() < end:
             nxt = min(end, now_ns() + int(self.retry * 1e9))
@@ -219,6 +241,7 @@ class UdpDriver:
                 self._send(self._last_cmd)
 
     def _command(self, mode: int, tau) -> None:
+        """Send a COMMAND answering the newest STATE, once per STATE."""
         if self.seq < 0 or self.seq == self._answered:
             return
         self._last_cmd = pk.encode(pk.COMMAND, session=self.session, seq=self.seq, t=self.t,

@@ -16,6 +16,7 @@ from pidac.rt.client import ClientOptions, run_control
 from pidac.rt.driver import BRAKE, STEP
 from pidac.rt.link import LinkFaults
 from pidac.rt.local import LocalServer
+from pidac.rt.loop import LINK_BITS
 from pidac.rt.report import reference_angles
 from pidac.rt.server import ServerOptions
 
@@ -40,7 +41,7 @@ def test_ten_percent_loss_keeps_the_bound_or_stops_safely(sc):
     assert s["link"]["states_lost"] == link["to_client"]["dropped"]     # every dropped STATE is a gap
     assert s["lost"] >= link["to_client"]["dropped"]
     assert s["events"].get("safe_stop", 0) == s["safe_stops"]
-    ses, seq, t, q = run.truth
+    _, _, t, q = run.truth
     max_e = np.max(np.abs(reference_angles(sc, t) - q), axis=0)
     bound = BOUND_FACTOR * np.max(np.abs(pidac.simulate(sc, t_end=3.5).error), axis=0)
     stops = _events(run, "safe_stop")
@@ -57,7 +58,7 @@ def test_ten_percent_loss_keeps_the_bound_or_stops_safely(sc):
 
 def test_added_delay_makes_commands_late_and_stops_safely(sc):
     f = LinkFaults(delay=0.003, start=0.5, end=1.0)
-    run, sessions = rt_run(sc, 2.5, faults=f)
+    run, _ = rt_run(sc, 2.5, faults=f)
     s = run.summary
     assert s["link"]["commands_late"] >= 200 and s["late"] >= 200
     stops = _events(run, "safe_stop")
@@ -74,6 +75,8 @@ def test_duplicated_packets_are_counted_and_never_used_twice(sc):
     assert s["link"]["commands_duplicated"] > 0 and s["duplicated"] > 0
     assert s["link"]["states_lost"] == 0
     assert s["link"]["commands_sent"] <= s["link"]["states_received"]
+    assert len(_events(run, "duplicate")) == s["link"]["states_duplicated"]      # each one logged
+    assert (run.log.link & LINK_BITS["duplicate"]).any()
     assert _stepped_seqs_increase(run)
 
 
@@ -83,6 +86,7 @@ def test_reordered_packets_are_counted_late_and_never_step_backwards(sc):
     s = run.summary
     assert sessions[0]["link"]["to_client"]["reordered"] > 0
     assert s["reordered"] > 0 and s["late"] >= s["reordered"]
+    assert len(_events(run, "reordered")) == s["reordered"] and (run.log.link & LINK_BITS["reordered"]).any()
     assert s["link"]["states_lost"] == 0
     assert _stepped_seqs_increase(run)
 

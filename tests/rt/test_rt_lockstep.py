@@ -24,7 +24,7 @@ def test_lockstep_run_is_pidac_simulate_bit_for_bit(sc, faults, t_end):
     res = pidac.simulate(sc, t_end=t_end)
     s = run.summary
     assert s["lockstep"] and s["samples"] == len(res.t) and s["safe_stops"] == 0
-    sess, seq, t, q = run.truth
+    _, seq, _, q = run.truth
     order = np.argsort(seq)
     assert np.array_equal(seq[order][:len(res.t)], np.arange(len(res.t)))
     assert np.array_equal(q[order][:len(res.t)], res.theta)

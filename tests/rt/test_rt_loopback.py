@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import pidac
+from pidac.rt.loop import LINK_BITS
 from pidac.rt.replay import load_log, replay
 
 SCENARIO = "fig7-pidac-vertical"
@@ -64,6 +65,11 @@ def test_the_run_writes_its_summary_log_events_and_figure(loopback):
     arrays, _ = load_log(out)
     assert arrays["release"].size == n and arrays["q"].shape == (n, 2)
     assert s["rms_error_states"] == np.unique(arrays["truth_seq"]).size
+    # per sample: compute time, period, deadline miss, link events
+    assert np.array_equal(arrays["compute_s"], (arrays["written"] - arrays["release"]) * 1e-9)
+    assert np.allclose(arrays["period_s"][1:], np.diff(arrays["release"]) * 1e-9)
+    assert int(arrays["deadline_miss"].sum()) + s["skipped"] == s["deadline_misses"]
+    assert np.array_equal(arrays["link"] & LINK_BITS["stale"] > 0, ~arrays["fresh"])
     with open(out / "events.csv") as fh:
         rows = list(csv.reader(fh))
     assert rows[0] == ["sample", "time_s", "kind", "detail"] and len(rows) - 1 == sum(s["events"].values())
