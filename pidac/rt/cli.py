@@ -77,8 +77,8 @@ def add_parser(sub) -> None:
     s.add_argument("--faults-until", type=_num("--faults-until", 0, 1e6, lo_open=True),
                    default=math.inf, metavar="S", help="link faults until this plant time [s]")
     s.add_argument("--fault-seed", type=_num("--fault-seed", 0, 2**63 - 1, integer=True), default=0)
-    s.add_argument("--watchdog", type=_num("--watchdog", 0, 60, lo_open=True), default=0.05, metavar="S",
-                   help="brake after this long without a command applied [s] (default 0.05)")
+    s.add_argument("--watchdog", type=_num("--watchdog", 0, 60, lo_open=True), default=0.01, metavar="S",
+                   help="brake after this long without a command applied [s] (default 0.01)")
     s.add_argument("--idle-exit", type=_num("--idle-exit", 0, 1e6, lo_open=True), metavar="S",
                    help="exit after this long without a client [s]")
     s.add_argument("--max-sessions", type=_num("--max-sessions", 1, 1e9, integer=True), metavar="N",

@@ -19,16 +19,18 @@ The :class:`Supervisor` applies a :class:`SafeStopPolicy` every sample. It acts 
   last command is written again and the controller is not stepped, as a dropped sample in
   :func:`pidac.simulate`'s fault model);
 - no fresh reading for ``timeout`` seconds, or a plant restart: ``on_timeout`` (brake);
-- more than ``loss_limit`` of the last ``loss_window`` samples lost: ``on_loss`` (brake);
-  the fault table measures 1 % dropped samples survivable and 5 % divergent, so the default
-  limit is 2 %;
+- more than ``loss_limit`` of the last ``loss_window`` samples lost, or more than
+  ``burst_limit`` of the last ``burst_window``: ``on_loss`` (brake). The fault table measures
+  1 % dropped samples survivable and 5 % divergent, so the default limit is 2 % over 0.5 s;
+  near its stability edge the arm diverges within about 50 samples at 10 %, hence the burst
+  limit of 3 in 50;
 - a non-finite torque from the controller: ``on_nonfinite`` (hold the last finite torque);
 - the controller's input-fault flags (:data:`pidac.control.flags.INPUT_FAULTS`) raised on
   ``fault_samples`` consecutive samples: ``on_fault`` (brake).
 
 A stop other than a single-sample hold puts the loop in the safe state; it resumes, with the
 controller reset (its memory is stale), after ``resume_samples`` consecutive fresh readings
-with the loss rate back under half the limit. A stop soon after a resume (within twice the
+with both loss counts back under half their limits. A stop soon after a resume (within twice the
 wait) doubles the wait for the next resume, up to ``resume_max`` samples, so a fault that
 persists (a plant that diverged) does not make the loop cycle.
 """
@@ -84,6 +86,8 @@ class SafeStopPolicy:
     timeout: float = 0.02              # s without a fresh reading
     loss_window: int = 250             # samples
     loss_limit: float = 0.02           # fraction of the window
+    burst_window: int = 50             # samples
+    burst_limit: int = 3               # losses in the burst window
     fault_samples: int = 25            # consecutive samples with input-fault flags
     fault_mask: int = int(INPUT_FAULTS)
     resume_samples: int = 50           # consecutive fresh readings before resuming
@@ -98,7 +102,10 @@ class SafeStopPolicy:
             raise ValueError(f"safe-stop timeout must be finite and > 0 s, got {self.timeout}")
         if not 0 <= self.loss_limit < 1:
             raise ValueError(f"safe-stop loss_limit must be in [0, 1), got {self.loss_limit}")
-        for k in ("loss_window", "fault_samples", "resume_samples", "resume_max"):
+        if self.burst_window > self.loss_window or self.burst_limit < 0:
+            raise ValueError(f"safe-stop burst_window must be <= loss_window and burst_limit >= 0, "
+                             f"got {self.burst_window}, {self.burst_limit}")
+        for k in ("loss_window", "burst_window", "fault_samples", "resume_samples", "resume_max"):
             if int(getattr(self, k)) != getattr(self, k) or getattr(self, k) < 1:
                 raise ValueError(f"safe-stop {k} must be an integer >= 1, got {getattr(self, k)}")
 
@@ -116,6 +123,7 @@ class Supervisor:
         self._ring = np.zeros(policy.loss_window, dtype=np.int64)
         self._i = 0
         self._lost_sum = 0
+        self._burst_sum = 0
         self._fault_run = 0
         self._good = 0
         self._last_fresh: int | None = None
@@ -149,9 +157,11 @@ class Supervisor:
         p = self.p
         self._k += 1
         k = (0 if fresh else 1) + int(lost)
+        w = p.loss_window
         self._lost_sum += k - int(self._ring[self._i])
+        self._burst_sum += k - int(self._ring[(self._i - p.burst_window) % w])
         self._ring[self._i] = k
-        self._i = (self._i + 1) % p.loss_window
+        self._i = (self._i + 1) % w
         if fresh:
             self._last_fresh = now_ns
         limit = p.loss_limit * p.loss_window
@@ -162,9 +172,12 @@ class Supervisor:
             self._stop(f"no reading for {p.timeout * 1e3:g} ms", p.on_timeout)
         elif self._lost_sum > limit:
             self._stop(f"{self._lost_sum} of the last {p.loss_window} samples lost", p.on_loss)
+        elif self._burst_sum > p.burst_limit:
+            self._stop(f"{self._burst_sum} of the last {p.burst_window} samples lost", p.on_loss)
         if self.stopped is not None:
             self._good = self._good + 1 if fresh else 0
-            if self._good >= self._need and self._lost_sum <= 0.5 * limit:
+            if (self._good >= self._need and self._lost_sum <= 0.5 * limit
+                    and self._burst_sum <= 0.5 * p.burst_limit):
                 self.events.append(("resume", f"after {self.stopped}"))
                 self.stopped = None
                 self._resumed_at = self._k

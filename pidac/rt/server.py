@@ -46,7 +46,7 @@ class ServerOptions:
     lockstep: bool = False
     faults: LinkFaults | None = None
     busy_ns: int = 200_000
-    watchdog: float = 0.05
+    watchdog: float = 0.01               # s: 5 samples of held torque, then the brake
     session_idle: float = 1.0
     idle_exit: float | None = None     # exit after this long without a session
     max_sessions: int | None = None

@@ -32,3 +32,13 @@ def test_lockstep_run_is_pidac_simulate_bit_for_bit(sc, faults, t_end):
     assert np.allclose(s["rms_error"], res.summary()["rms_error"], rtol=1e-12, atol=0)
     if faults is not None:
         assert s["link"]["retries"] > 0 and sessions[0]["link"]["to_client"]["dropped"] > 0
+
+
+def test_the_server_runs_the_mujoco_plant_too(sc):
+    mj = sc.with_(simulation={"plant": "mujoco"})
+    run, sessions = rt_run(mj, 1.0, lockstep=True, loop=LoopOptions(pace=False), fifo=False)
+    res = pidac.simulate(mj, t_end=1.0)
+    _, seq, _, q = run.truth
+    order = np.argsort(seq)
+    assert np.array_equal(q[order][:len(res.t)], res.theta)
+    assert sessions[0]["diverged_at"] is None

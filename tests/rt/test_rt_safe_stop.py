@@ -81,7 +81,8 @@ def test_a_lost_reading_holds_the_last_command_without_stepping():
 
 
 def test_timeout_brakes_and_resumes_with_a_reset():
-    p = SafeStopPolicy(timeout=0.02, resume_samples=3, loss_window=10, loss_limit=0.9)
+    p = SafeStopPolicy(timeout=0.02, resume_samples=3, loss_window=10, loss_limit=0.9, burst_window=10,
+                       burst_limit=10)
     s = Supervisor(p)
     ms = 1_000_000
     assert s.before(0, True) == (STEP, False)
@@ -95,7 +96,8 @@ def test_timeout_brakes_and_resumes_with_a_reset():
 
 
 def test_a_stop_soon_after_a_resume_doubles_the_wait():
-    p = SafeStopPolicy(timeout=0.02, resume_samples=2, loss_window=10, loss_limit=0.9, resume_max=5)
+    p = SafeStopPolicy(timeout=0.02, resume_samples=2, loss_window=10, loss_limit=0.9, resume_max=5,
+                       burst_window=10, burst_limit=10)
     s = Supervisor(p)
     ms, t = 1_000_000, 0
 
@@ -116,11 +118,23 @@ def test_a_stop_soon_after_a_resume_doubles_the_wait():
 
 
 def test_loss_rate_stops_the_loop():
-    s = Supervisor(SafeStopPolicy(loss_window=100, loss_limit=0.05, on_loss="zero", timeout=1.0))
+    s = Supervisor(SafeStopPolicy(loss_window=100, loss_limit=0.05, on_loss="zero", timeout=1.0,
+                                  burst_limit=100))
     for k in range(5):
         assert s.before(k, True, lost=1)[0] == STEP            # 5 of 100: at the limit
     assert s.before(6, True, lost=1)[0] == ZERO and s.stops == 1
     assert "6 of the last 100 samples lost" in s.events[-1][1]
+
+
+def test_a_burst_of_losses_stops_the_loop_and_a_spread_one_does_not():
+    p = SafeStopPolicy(loss_window=250, loss_limit=0.5, burst_window=50, burst_limit=3, timeout=1.0)
+    spread = Supervisor(p)
+    for k in range(500):                                        # one loss every 20 samples
+        assert spread.before(k, k % 20 != 0)[0] in (STEP, HOLD)
+    burst = Supervisor(p)
+    acts = [burst.before(k, k % 10 != 0)[0] for k in range(40)]   # one every 10: 4th within 50
+    assert acts[30] == BRAKE and BRAKE not in acts[:30] and burst.stops == 1
+    assert "4 of the last 50 samples lost" in burst.events[-1][1]
 
 
 def test_a_restart_stops_and_resumes_with_a_reset():
@@ -175,7 +189,8 @@ def test_a_driver_without_brakes_gets_zero_torque():
 
 
 def test_policy_rejects_bad_values():
-    for bad in ({"on_lost": "panic"}, {"timeout": 0.0}, {"loss_limit": 1.0}, {"resume_samples": 0}):
+    for bad in ({"on_lost": "panic"}, {"timeout": 0.0}, {"loss_limit": 1.0}, {"resume_samples": 0},
+                {"burst_window": 300}):
         with pytest.raises(ValueError, match="safe-stop"):
             SafeStopPolicy(**bad)
 
