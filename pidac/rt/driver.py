@@ -22,8 +22,8 @@ The :class:`Supervisor` applies a :class:`SafeStopPolicy` every sample. It acts 
 - more than ``loss_limit`` of the last ``loss_window`` samples lost, or more than
   ``burst_limit`` of the last ``burst_window``: ``on_loss`` (brake). The fault table measures
   1 % dropped samples survivable and 5 % divergent, so the default limit is 2 % over 0.5 s;
-  near its stability edge the arm diverges within about 50 samples at 10 %, hence the burst
-  limit of 3 in 50;
+  in the loopback runs measured here a burst of about 10 % lost or late samples made the arm
+  diverge within about 50 samples, hence also the burst limit of 3 in 50;
 - a non-finite torque from the controller: ``on_nonfinite`` (hold the last finite torque);
 - the controller's input-fault flags (:data:`pidac.control.flags.INPUT_FAULTS`) raised on
   ``fault_samples`` consecutive samples: ``on_fault`` (brake).

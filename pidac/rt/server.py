@@ -13,7 +13,8 @@ after s_{k+1} is counted late and dropped. Each STATE reports the counts and the
 command for sample k-1 after its tick, which the client uses to lock its phase.
 
 Lockstep mode: the plant advances one sample per COMMAND, as fast as commanded; a repeated
-command (the client retrying) makes the server send the current STATE again.
+command (the client retrying) is counted duplicated and makes the server send the current
+STATE again.
 
 Both modes: payload changes of the scenario happen at their plant times; BRAKE locks the
 joints (θ̇ = 0, θ held) until the next torque command; no command applied for ``watchdog``
@@ -138,6 +139,9 @@ class _Session:
             self.last_cmd = now
             self.braked = True
         if p.seq < self.k:
+            if self.lockstep:             # a command repeated because its reply was lost
+                self.dup += 1
+                return "duplicate"
             self.late += 1
             return "late"
         if self.stepped:
