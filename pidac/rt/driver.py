@@ -25,7 +25,7 @@ The :class:`Supervisor` applies a :class:`SafeStopPolicy` every sample. It acts 
   in the loopback runs measured here a burst of about 10 % lost or late samples made the arm
   diverge within about 50 samples, hence also the burst limit of 3 in 50;
 - a non-finite torque from the controller: ``on_nonfinite`` (hold the last finite torque);
-- the controller's input-fault flags (:data:`pidac.control.flags.INPUT_FAULTS`) raised on
+- the controller's input-fault flags (:data:`INPUT_FAULTS`) raised on
   ``fault_samples`` consecutive samples: ``on_fault`` (brake).
 
 A stop other than a single-sample hold puts the loop in the safe state; it resumes, with the
@@ -42,7 +42,16 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ..control.flags import INPUT_FAULTS, describe_flags
+from .. import Flag
+
+#: the controller's flags that mean a bad reading or a bad torque (not saturation, resets or the
+#: M̂ fallback), from the public :class:`pidac.Flag`
+INPUT_FAULTS = Flag.NONFINITE_INPUT | Flag.GLITCH | Flag.NONFINITE_OUTPUT | Flag.DROPPED_SAMPLE | Flag.RESYNC
+
+
+def describe_flags(flags: int) -> list[str]:
+    """The names (lower case) of the :class:`pidac.Flag` bits set in ``flags``."""
+    return [f.name.lower() for f in Flag if f.value and int(flags) & f.value]
 
 __all__ = [
     "ACTION_NAMES",
