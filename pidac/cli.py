@@ -6,6 +6,7 @@ Every user error (bad scenario, bad option, missing file, unwritable folder) pri
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
 import os
 import sys
@@ -97,9 +98,8 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="timing of the blocks, the controller step and whole runs")
     b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     b.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
-
-    from .sweep.cli import add_parser as add_sweep_parser
-    add_sweep_parser(sub)
+    for mod in _EXTENSIONS:
+        importlib.import_module(f".{mod}", __package__).add_parser(sub)
     return p
 
 
@@ -158,9 +158,16 @@ def _cmd_bench(a) -> int:
     return 0
 
 
-def _cmd_sweep(a) -> int:
-    from .sweep.cli import run
-    return run(a)
+# rooms that bring their own subcommands: each module has add_parser(subparsers) and run(args)
+_EXTENSIONS = {"sweep.cli": ("sweep",), "rt.cli": ("plant-server", "control")}
+
+
+def _dispatch(a) -> int:
+    for mod, cmds in _EXTENSIONS.items():
+        if a.cmd in cmds:
+            return importlib.import_module(f".{mod}", __package__).run(a)
+    return {"scenarios": _cmd_scenarios, "run": _cmd_run, "reproduce": _cmd_reproduce,
+            "faults": _cmd_faults, "soak": _cmd_soak, "bench": _cmd_bench}[a.cmd](a)
 
 
 def main(argv=None) -> int:
@@ -173,10 +180,7 @@ def main(argv=None) -> int:
         print(f"pidac: error: the command line needs {e.name}: pip install 'pidac[all]'", file=sys.stderr)
         return 2
     try:
-        a = _parser().parse_args(argv)
-        return {"scenarios": _cmd_scenarios, "run": _cmd_run, "reproduce": _cmd_reproduce,
-                "faults": _cmd_faults, "soak": _cmd_soak, "bench": _cmd_bench,
-                "sweep": _cmd_sweep}[a.cmd](a)
+        return _dispatch(_parser().parse_args(argv))
     except BrokenPipeError:        # e.g. `pidac scenarios | head -1`: stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0

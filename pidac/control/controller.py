@@ -152,6 +152,12 @@ class Controller:
         self.state.work[W.ARM_TRUE] = keep_arm
         self._flags = 0
 
+    def reference(self, t: float) -> np.ndarray:
+        """[θ_d, θ̇_d, θ̈_d] at time t [s], (3, n): what ``step`` tracks."""
+        out = np.zeros((3, self.n))
+        reference_into(self._rp, self._rtab, float(t), out)
+        return out
+
     # ---- one sample
     def step(self, q_measured, t: float, out=None) -> np.ndarray:
         """One sample: the encoder angles θ [rad] at time t [s] in, the torque τ [N m] out.
