@@ -1,0 +1,220 @@
+"""Any arm from a URDF: :func:`from_urdf` builds a :class:`~pidac.models.urdf_model.UrdfModel`.
+
+The URDF is read by Pinocchio (``pin`` on PyPI; Carpentier et al., "The Pinocchio C++
+library", SII 2019). What is read, besides links, joints and inertials:
+
+* ``<dynamics damping="c_v" friction="c_c">``: viscous [N m s/rad] and Coulomb [N m]
+  friction per joint (Pinocchio's ``model.damping`` and ``model.friction``);
+* ``<limit lower upper effort velocity>``: position [rad or m], effort [N m or N] and
+  velocity [rad/s or m/s] limits. An effort of 0 (urdfdom's value when absent) means no limit;
+* ``continuous`` joints become revolute joints without position limits (Pinocchio models a
+  continuous joint by (cos q, sin q), which the n-joint interface q ∈ Rⁿ does not have);
+* ``<mimic>`` joints must be locked (Pinocchio and MuJoCo treat them differently).
+
+Fixed joints merge their child links into the parent body (Pinocchio's parser), so each of the
+n actuated joints carries one body of 10 inertial parameters. ``locked_joints`` are fixed at
+the given position (0 when given by name only) with ``pinocchio.buildReducedModel``.
+
+Bad input raises :class:`UrdfError` (a ValueError) with a one-line message.
+"""
+from __future__ import annotations
+
+import math
+import os
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping
+
+import numpy as np
+
+__all__ = ["UrdfError", "from_urdf", "pinocchio_module"]
+
+_BIG = 1e300  # stands for an infinite position limit in the text given to urdfdom
+
+
+class UrdfError(ValueError):
+    """A URDF, or an option of :func:`from_urdf`, that cannot give a model (one-line message)."""
+
+
+def pinocchio_module():
+    """``import pinocchio``, or an ImportError saying how to install it."""
+    try:
+        import pinocchio
+    except ImportError as exc:  # pragma: no cover - exercised only without pin
+        raise ImportError("Pinocchio is not installed: pip install 'pidac[urdf]' (PyPI 'pin')") from exc
+    return pinocchio
+
+
+def _read(path) -> tuple[str, ET.Element]:
+    """The file's text and its parsed XML root; UrdfError if absent or not well-formed."""
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise UrdfError(f"URDF file not found: {path}")
+    with open(path, encoding="utf-8") as f:
+        text = f.read()
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise UrdfError(f"malformed URDF {path}: {exc}") from None
+    if root.tag != "robot":
+        raise UrdfError(f"malformed URDF {path}: root element is <{root.tag}>, not <robot>")
+    return text, root
+
+
+def _check_inertials(root: ET.Element, path) -> None:
+    """Every link's mass finite and >= 0, every inertia entry finite."""
+    for link in root.iter("link"):
+        name = link.get("name", "?")
+        for mass in link.iter("mass"):
+            try:
+                m = float(mass.get("value", "nan"))
+            except ValueError:
+                m = math.nan
+            if not (math.isfinite(m) and m >= 0.0):
+                raise UrdfError(f"URDF {path}: link '{name}' has mass {mass.get('value')!r}; "
+                                f"a mass must be finite and >= 0")
+        for inertia in link.iter("inertia"):
+            for k, v in inertia.attrib.items():
+                try:
+                    ok = math.isfinite(float(v))
+                except ValueError:
+                    ok = False
+                if not ok:
+                    raise UrdfError(f"URDF {path}: link '{name}' has inertia {k}={v!r}")
+
+
+def _continuous_to_revolute(root: ET.Element) -> list[str]:
+    """Rewrite continuous joints as revolute ones with ±_BIG limits (in place); their names."""
+    names = []
+    for j in root.iter("joint"):
+        if j.get("type") != "continuous":
+            continue
+        j.set("type", "revolute")
+        lim = j.find("limit")
+        if lim is None:
+            lim = ET.SubElement(j, "limit")
+        lim.set("lower", repr(-_BIG))
+        lim.set("upper", repr(_BIG))
+        lim.set("effort", lim.get("effort", "0"))
+        lim.set("velocity", lim.get("velocity", "0"))
+        names.append(j.get("name"))
+    return names
+
+
+def _build(pin, root: ET.Element, path):
+    try:
+        return pin.buildModelFromXML(ET.tostring(root, encoding="unicode"))
+    except (ValueError, RuntimeError) as exc:
+        raise UrdfError(f"malformed URDF {path}: {str(exc).splitlines()[0]}") from None
+
+
+def _lock(pin, model, locked_joints, mimic: set, path):
+    """The model with ``locked_joints`` fixed; also the {name: position} actually locked."""
+    if isinstance(locked_joints, str):
+        locked_joints = (locked_joints,)
+    pos = dict(locked_joints) if isinstance(locked_joints, Mapping) else {n: 0.0 for n in locked_joints}
+    q_ref = pin.neutral(model)
+    ids = []
+    for name, value in pos.items():
+        if not model.existJointName(name):
+            raise UrdfError(f"locked joint '{name}' is not a joint of {path}; joints: "
+                            f"{', '.join(model.names[1:])}")
+        jid = model.getJointId(name)
+        jm = model.joints[jid]
+        if jm.nq != 1:
+            raise UrdfError(f"locked joint '{name}' has {jm.nq} coordinates; only 1-DoF joints can be locked")
+        if not math.isfinite(float(value)):
+            raise UrdfError(f"locked joint '{name}': position must be finite, got {value}")
+        q_ref[jm.idx_q] = float(value)
+        ids.append(jid)
+    unlocked_mimic = sorted(mimic - set(pos))
+    if unlocked_mimic:
+        raise UrdfError(f"URDF {path}: joint '{unlocked_mimic[0]}' is a <mimic> joint; lock it "
+                        f"(locked_joints) - mimic joints are not modelled")
+    reduced = pin.buildReducedModel(model, ids, q_ref) if ids else model
+    return reduced, {k: float(v) for k, v in pos.items()}
+
+
+def _vector(x, n, what, *, lo=0.0):
+    a = np.asarray(x, dtype=float).reshape(-1)
+    if a.size == 1:
+        a = np.full(n, float(a[0]))
+    if a.shape != (n,) or not np.all(np.isfinite(a)) or np.any(a < lo):
+        raise UrdfError(f"{what} must be {n} finite values >= {lo}, got {x!r}")
+    return a
+
+
+def _payload_inertia(g) -> np.ndarray:
+    """Inertia per kg of payload about its centre of mass, 3x3 [m²] (from 3 or 3x3 values)."""
+    if g is None:
+        return np.zeros((3, 3))
+    a = np.asarray(g, dtype=float)
+    G = np.diag(a) if a.shape == (3,) else a
+    if G.shape != (3, 3) or not np.all(np.isfinite(G)) or not np.allclose(G, G.T, atol=0.0):
+        raise UrdfError(f"payload_inertia must be 3 principal values or a symmetric 3x3 [m²], got {g!r}")
+    ev = np.linalg.eigvalsh(G)
+    if ev[0] < 0 or ev[2] > ev[0] + ev[1] + 1e-12 * max(ev[2], 1e-300):
+        raise UrdfError(f"payload_inertia {g!r} is not a physical inertia (needs >= 0 and the triangle inequality)")
+    return G
+
+
+def from_urdf(path, *, payload_frame: str | None = None, payload_mass: float = 0.0,
+              locked_joints=(), gravity=(0.0, 0.0, -9.81), payload_inertia=None,
+              armature=None, identify_armature: bool = True, n_samples: int = 0, seed: int = 0):
+    """A frozen :class:`~pidac.models.urdf_model.UrdfModel` (implements RobotModel) of a URDF arm.
+
+    Parameters: ``payload_frame``, a frame (link) name carrying a point mass ``payload_mass``
+    [kg] at its origin, optionally with ``payload_inertia`` per kg [m²] about that point (3
+    principal values or 3x3, in the frame's axes: a body of fixed shape, so σ stays affine in
+    the mass); ``locked_joints``, names (locked at 0) or {name: position}; ``gravity`` [m/s²]
+    in the base frame; ``armature``, rotor inertia per joint [kg m²] (the URDF has none;
+    default 0); ``identify_armature``: whether the armature is among the parameters (then
+    :attr:`UrdfModel.armature` is 0); ``n_samples`` random states for the base parameters
+    (0: 10·p / n + 20), ``seed`` their seed. See the module docstring for what is read.
+    """
+    from .urdf_model import UrdfModel, build_base
+    pin = pinocchio_module()
+    path = os.path.abspath(os.fspath(path))
+    _, root = _read(path)
+    _check_inertials(root, path)
+    mimic = {j.get("name") for j in root.iter("joint") if j.find("mimic") is not None}
+    continuous = _continuous_to_revolute(root)
+    full = _build(pin, root, path)
+    model, locked = _lock(pin, full, locked_joints, mimic, path)
+    if model.nv == 0:
+        raise UrdfError(f"URDF {path} has no actuated joint (after locking {sorted(locked) or 'none'})")
+    for i in range(1, model.njoints):
+        if model.joints[i].nq != 1 or model.joints[i].nv != 1:
+            raise UrdfError(f"URDF {path}: joint '{model.names[i]}' ({model.joints[i].shortname()}) "
+                            f"is not a 1-DoF revolute/prismatic joint")
+    for i, name in enumerate(model.names[1:]):
+        if name in continuous:
+            model.lowerPositionLimit[i] = -math.inf
+            model.upperPositionLimit[i] = math.inf
+    g = np.asarray(gravity, dtype=float)
+    if g.shape != (3,) or not np.all(np.isfinite(g)):
+        raise UrdfError(f"gravity must be 3 finite values [m/s²], got {gravity!r}")
+    model.gravity = pin.Motion(g, np.zeros(3))
+    n = model.nv
+    model.armature = _vector(model.armature if armature is None else armature, n, "armature")
+    eff = np.array(model.effortLimit, dtype=float)
+    model.effortLimit = np.where(eff > 0, eff, math.inf)
+    vel = np.array(model.velocityLimit, dtype=float)
+    model.velocityLimit = np.where(vel > 0, vel, math.inf)
+    if not (isinstance(payload_mass, (int, float)) and math.isfinite(payload_mass) and payload_mass >= 0):
+        raise UrdfError(f"payload_mass must be finite and >= 0 [kg], got {payload_mass!r}")
+    G = _payload_inertia(payload_inertia)
+    if payload_frame is None:
+        if payload_mass != 0.0:
+            raise UrdfError("payload_mass given without payload_frame")
+        frame = None
+    else:
+        if not model.existFrame(payload_frame):
+            names = sorted({f.name for f in model.frames if f.type == pin.FrameType.BODY})
+            raise UrdfError(f"payload_frame '{payload_frame}' is not a frame of {path}; links: {', '.join(names)}")
+        frame = model.frames[model.getFrameId(payload_frame)]
+        if frame.parentJoint == 0:
+            raise UrdfError(f"payload_frame '{payload_frame}' is not moved by any joint")
+    base = build_base(model, identify_armature, n_samples, seed)
+    return UrdfModel(model, base=base, path=path, locked=locked, payload_frame=payload_frame,
+                     payload_inertia=G, payload_mass=float(payload_mass),
+                     identify_armature=identify_armature)

@@ -1,0 +1,387 @@
+"""A URDF arm as a :class:`~pidac.models.protocol.RobotModel`, on Pinocchio's algorithms.
+
+Standard parameters σ_s (p_s = 10 n + 2 n [+ n] entries, :attr:`UrdfModel.standard_names`):
+per body i (the links moved by joint i, fixed children merged) Pinocchio's dynamic parameters
+φ_i = (m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz) [kg, kg m, kg m²] with I
+about the joint frame's origin (linear in the body's mass distribution), then the viscous
+c_v [N m s/rad] and Coulomb c_c [N m] coefficients per joint, then (``identify_armature``)
+the rotor inertia I_a [kg m²] per joint. The regressor
+
+    Y_s(q, q̇, q̈) = [Y_pin(q, q̇, q̈) | diag(q̇) | diag(sign q̇) | diag(q̈)]
+
+with Y_pin = ``pinocchio.computeJointTorqueRegressor`` (Atkeson et al. 1986, in Pinocchio's
+convention), so Y_s σ_s = M(q) q̈ + C(q, q̇) q̇ + g(q) + c_v q̇ + c_c sign q̇ + I_a q̈
+(Pinocchio's ``rnea`` includes ``model.armature``, its regressor does not).
+
+The model works in the base parameters σ_b = K σ_s (:mod:`pidac.models.base_params`):
+``param_names``, ``params()``, ``regressor`` (Y_b = Y_s[:, P1]) and every ``sigma`` argument
+are base; the standard ones stay reachable (``standard_params``, ``standard_regressor``,
+``base``). With ``sigma=None`` M, h, g come from Pinocchio's crba, rnea and
+computeGeneralizedGravity on the URDF's inertias (plus the payload); with a ``sigma``,
+M = Σ_i J_iᵀ S(φ_i) J_i + diag(I_a) from the joints' LOCAL Jacobians J_i and the 6x6 spatial
+inertia S(φ) (Featherstone 2008, Eq. 2.63) of a standard vector reproducing σ_b (linear in σ,
+valid for any σ, physical or not), and h, g from Y_b.
+
+Not thread-safe: one Pinocchio ``Data`` per model is the work space of every call.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .base_params import BaseParameters, numerical_base, sample_states
+from .urdf import UrdfError, pinocchio_module
+
+__all__ = ["INERTIAL_KEYS", "UrdfModel", "build_base"]
+
+INERTIAL_KEYS = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
+
+
+def _body_names(pin, model) -> list[str]:
+    """Name of the first link moved by each joint (the joint's child link)."""
+    out = []
+    for j in range(1, model.njoints):
+        links = [f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint == j]
+        out.append(links[0] if links else model.names[j])
+    return out
+
+
+def standard_names(pin, model, identify_armature: bool) -> tuple[str, ...]:
+    names = [f"{k}.{b}" for b in _body_names(pin, model) for k in INERTIAL_KEYS]
+    kinds = ("fv", "fc", "Ia") if identify_armature else ("fv", "fc")
+    names += [f"{k}.{j}" for k in kinds for j in model.names[1:]]
+    return tuple(names)
+
+
+def standard_regressor(pin, model, data, n, ia: bool, q, dq, ddq) -> np.ndarray:
+    """Y_s(q, q̇, q̈) of the module docstring, shape (n, 12n) or (n, 13n)."""
+    out = np.zeros((n, (13 if ia else 12) * n))
+    out[:, :10 * n] = pin.computeJointTorqueRegressor(model, data, q, dq, ddq)
+    r = np.arange(n)
+    out[r, 10 * n + r] = dq
+    out[r, 11 * n + r] = np.sign(dq)
+    if ia:
+        out[r, 12 * n + r] = ddq
+    return out
+
+
+def build_base(model, identify_armature: bool, n_samples: int = 0, seed: int = 0) -> BaseParameters:
+    """Base parameters of ``model`` (Pinocchio, gravity set) by :func:`numerical_base`."""
+    pin = pinocchio_module()
+    n = model.nv
+    names = standard_names(pin, model, identify_armature)
+    data = model.createData()
+    prismatic = [model.joints[i].shortname().startswith("JointModelP") for i in range(1, model.njoints)]
+    limits = np.column_stack([model.lowerPositionLimit, model.upperPositionLimit])
+    ns = int(n_samples) if n_samples else 10 * len(names) // n + 20
+    states = sample_states(n, ns, prismatic, limits, seed)
+    return numerical_base(
+        lambda q, dq, ddq: standard_regressor(pin, model, data, n, identify_armature, q, dq, ddq),
+        names, states, groups={"inertial": np.arange(len(names)) < 10 * n})
+
+
+def spatial_inertia(phi) -> np.ndarray:
+    """S(φ) (6x6, Pinocchio's [linear; angular] order) of φ = (m, h, I_o): [[m 1, -[h]×], [[h]×, I_o]]."""
+    m, h = phi[0], phi[1:4]
+    I = np.array([[phi[4], phi[5], phi[7]], [phi[5], phi[6], phi[8]], [phi[7], phi[8], phi[9]]])
+    hx = np.array([[0.0, -h[2], h[1]], [h[2], 0.0, -h[0]], [-h[1], h[0], 0.0]])
+    S = np.zeros((6, 6))
+    S[:3, :3] = m * np.eye(3)
+    S[:3, 3:] = -hx
+    S[3:, :3] = hx
+    S[3:, 3:] = I
+    return S
+
+
+class UrdfModel:
+    """An n-joint URDF arm (see the module docstring); built by :func:`pidac.models.from_urdf`.
+
+    Frozen: no method changes it (:meth:`with_payload` returns a new model).
+    """
+
+    _FIELDS = ("_pin", "_arm", "_pm", "_data", "base", "urdf_path", "locked", "payload_frame",
+               "payload_mass", "_G", "identify_armature", "n", "param_names", "standard_names",
+               "joint_names", "_sigma_s", "_sigma_b", "_dir_s", "_dir_b", "_rotor", "_fi",
+               "_layout", "_il", "_cache")
+    __slots__ = _FIELDS + ("_frozen",)
+
+    def __init__(self, arm_model, *, base: BaseParameters, path: str, locked: dict,
+                 payload_frame: str | None, payload_inertia, payload_mass: float,
+                 identify_armature: bool):
+        pin = pinocchio_module()
+        s = object.__setattr__
+        n = arm_model.nv
+        s(self, "_pin", pin)
+        s(self, "_arm", arm_model)
+        s(self, "base", base)
+        s(self, "urdf_path", path)
+        s(self, "locked", dict(locked))
+        s(self, "payload_frame", payload_frame)
+        s(self, "payload_mass", float(payload_mass))
+        s(self, "_G", np.array(payload_inertia, float))
+        s(self, "identify_armature", bool(identify_armature))
+        s(self, "n", n)
+        s(self, "standard_names", base.standard_names)
+        s(self, "param_names", base.names)
+        s(self, "joint_names", tuple(arm_model.names[1:]))
+        s(self, "_rotor", np.array(arm_model.armature, float))
+        dir_s = np.zeros(len(base.standard_names))
+        if payload_frame is not None:
+            f = arm_model.frames[arm_model.getFrameId(payload_frame)]
+            R, p = f.placement.rotation, f.placement.translation
+            j = f.parentJoint - 1
+            dir_s[10 * j:10 * j + 10] = pin.Inertia(1.0, p, R @ self._G @ R.T).toDynamicParameters()
+        s(self, "_dir_s", dir_s)
+        s(self, "_dir_b", base.to_base(dir_s))
+        arm_phi = np.concatenate([arm_model.inertias[i].toDynamicParameters() for i in range(1, n + 1)])
+        extra = [arm_model.damping, arm_model.friction] + ([self._rotor] if identify_armature else [])
+        sig = np.concatenate([arm_phi] + [np.asarray(e, float) for e in extra]) + payload_mass * dir_s
+        s(self, "_sigma_s", sig)
+        s(self, "_sigma_b", base.to_base(sig))
+        s(self, "_pm", self._pin_model(sig, armature=identify_armature))
+        s(self, "_data", self._pm.createData())
+        s(self, "_layout", self._base_layout())
+        s(self, "_fi", np.column_stack([self._layout["fv_b"], self._layout["fc_b"]]))
+        s(self, "_il", np.tril_indices(n, -1))
+        s(self, "_cache", {})
+        for a in (self._sigma_s, self._sigma_b, self._dir_s, self._dir_b, self._fi, self._rotor, self._G):
+            a.setflags(write=False)
+        s(self, "_frozen", True)
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f"UrdfModel is frozen: cannot set {name!r}")
+
+    def __repr__(self) -> str:
+        return (f"UrdfModel({self.urdf_path!r}, n={self.n}, base={self.base.rank}/"
+                f"{len(self.standard_names)}, payload {self.payload_mass} kg at {self.payload_frame!r})")
+
+    # ------------------------------------------------------------------ construction helpers
+    def _pin_model(self, sigma_s, *, armature: bool):
+        """A copy of the arm's Pinocchio model with the inertias (and friction) of ``sigma_s``;
+        ``armature``: with the rotor inertia (from σ_s if identified, else the true one)."""
+        pin, n = self._pin, self.n
+        m = pin.Model(self._arm)
+        for i in range(n):
+            phi = np.asarray(sigma_s[10 * i:10 * i + 10], float)
+            m.inertias[i + 1] = pin.Inertia.FromDynamicParameters(phi) if phi[0] > 0 else pin.Inertia.Zero()
+        m.damping = np.asarray(sigma_s[10 * n:11 * n], float)
+        m.friction = np.asarray(sigma_s[11 * n:12 * n], float)
+        if self.identify_armature:
+            m.armature = np.asarray(sigma_s[12 * n:13 * n], float) if armature else np.zeros(n)
+        else:
+            m.armature = self._rotor.copy() if armature else np.zeros(n)
+        return m
+
+    def _base_layout(self) -> dict:
+        """Where each kind of standard column sits among the base columns."""
+        n, ind = self.n, self.base.independent
+        pos = {int(k): b for b, k in enumerate(ind)}
+        inert = ind < 10 * n
+
+        def of(start):
+            b = [pos.get(start + j, -1) for j in range(n)]
+            return np.array(b), np.array([j for j in range(n) if b[j] >= 0])
+
+        fv_b, _ = of(10 * n)
+        fc_b, _ = of(11 * n)
+        if np.any(fv_b < 0) or np.any(fc_b < 0):  # pragma: no cover - friction columns are independent
+            raise UrdfError("a friction column is not among the base columns")
+        ia_b, ia_j = of(12 * n) if self.identify_armature else (np.full(n, -1), np.array([], int))
+        return {"inert_b": np.flatnonzero(inert), "inert_s": ind[inert], "fv_b": fv_b, "fc_b": fc_b,
+                "ia_b": ia_b[ia_j] if ia_j.size else np.array([], int), "ia_j": ia_j}
+
+    def _vec(self, x, what) -> np.ndarray:
+        a = np.asarray(x, dtype=float)
+        if a.shape != (self.n,):
+            raise ValueError(f"{what} must have shape ({self.n},), got {a.shape}")
+        return a
+
+    # ------------------------------------------------------------------ RobotModel
+    def params(self) -> np.ndarray:
+        """Nominal base parameters σ_b = K σ_s (URDF inertias, payload, friction), shape (p,)."""
+        return self._sigma_b.copy()
+
+    def standard_params(self) -> np.ndarray:
+        """Nominal standard parameters σ_s (module docstring), shape (p_s,)."""
+        return self._sigma_s.copy()
+
+    def standard_regressor(self, q, dq, ddq) -> np.ndarray:
+        """Y_s(q, q̇, q̈), shape (n, p_s): Y_s σ_s = M q̈ + h (with the armature if identified)."""
+        return standard_regressor(self._pin, self._pm, self._data, self.n, self.identify_armature,
+                                  self._vec(q, "q"), self._vec(dq, "dq"), self._vec(ddq, "ddq"))
+
+    def _fill(self, Yp, dq, ddq) -> np.ndarray:
+        L = self._layout
+        out = np.zeros((self.n, self.base.rank))
+        out[:, L["inert_b"]] = Yp[:, L["inert_s"]]
+        r = np.arange(self.n)
+        if dq is not None:
+            out[r, L["fv_b"]] = dq
+        if ddq is not None and L["ia_j"].size:
+            out[L["ia_j"], L["ia_b"]] = ddq[L["ia_j"]]
+        return out
+
+    def regressor(self, q, dq, ddq) -> np.ndarray:
+        """Base regressor Y_b(q, q̇, q̈) = Y_s[:, P1], shape (n, p): Y_b σ_b = M q̈ + h."""
+        q, dq, ddq = self._vec(q, "q"), self._vec(dq, "dq"), self._vec(ddq, "ddq")
+        out = self._fill(self._pin.computeJointTorqueRegressor(self._pm, self._data, q, dq, ddq), dq, ddq)
+        out[np.arange(self.n), self._layout["fc_b"]] = np.sign(dq)
+        return out
+
+    def static_regressor(self, q, dq) -> np.ndarray:
+        """Gravity and Coulomb columns: Y_b(q, 0, 0) + the sign(q̇) entries, shape (n, p)."""
+        q, dq = self._vec(q, "q"), self._vec(dq, "dq")
+        z = np.zeros(self.n)
+        out = self._fill(self._pin.computeJointTorqueRegressor(self._pm, self._data, q, z, z), None, None)
+        out[np.arange(self.n), self._layout["fc_b"]] = np.sign(dq)
+        return out
+
+    def _cached(self, sigma):
+        if sigma is None:
+            return self._pm, self._data
+        hit = self._cache.get("models", {}).get(np.asarray(sigma, float).tobytes())
+        return hit if hit is not None else (None, None)
+
+    def inertia(self, q, sigma=None) -> np.ndarray:
+        """M(q; σ) [kg m²], (n, n), with the armature if it is among the parameters."""
+        q = self._vec(q, "q")
+        m, d = self._cached(sigma)
+        if m is not None:
+            M = self._pin.crba(m, d, q).copy()
+            M[self._il] = M.T[self._il]
+            return M
+        return self._inertia_general(q, self._sigma(sigma))
+
+    def _inertia_general(self, q, sigma_b) -> np.ndarray:
+        pin, n = self._pin, self.n
+        phi = self.base.lift(sigma_b)
+        pin.computeJointJacobians(self._pm, self._data, q)
+        M = np.zeros((n, n))
+        for i in range(1, n + 1):
+            J = pin.getJointJacobian(self._pm, self._data, i, pin.ReferenceFrame.LOCAL)
+            M += J.T @ spatial_inertia(phi[10 * (i - 1):10 * i]) @ J
+        if self.identify_armature:
+            M[np.diag_indices(n)] += phi[12 * n:13 * n]
+        return 0.5 * (M + M.T)
+
+    def _sigma(self, sigma) -> np.ndarray:
+        s = np.asarray(sigma, dtype=float)
+        if s.shape != (self.base.rank,):
+            raise ValueError(f"sigma must have shape ({self.base.rank},) (base parameters), got {s.shape}")
+        return s
+
+    def bias(self, q, dq, sigma=None) -> np.ndarray:
+        """h(q, q̇; σ) = C q̇ + g + c_v q̇ + c_c sign(q̇) [N m], (n,) (exact sign)."""
+        q, dq = self._vec(q, "q"), self._vec(dq, "dq")
+        m, d = self._cached(sigma)
+        if m is None:
+            return self.regressor(q, dq, np.zeros(self.n)) @ self._sigma(sigma)
+        return self._pin.rnea(m, d, q, dq, np.zeros(self.n)) + m.damping * dq + m.friction * np.sign(dq)
+
+    def gravity(self, q, sigma=None) -> np.ndarray:
+        """g(q; σ) [N m], (n,)."""
+        q = self._vec(q, "q")
+        m, d = self._cached(sigma)
+        if m is None:
+            return self.static_regressor(q, np.zeros(self.n)) @ self._sigma(sigma)
+        return self._pin.computeGeneralizedGravity(m, d, q).copy()
+
+    @property
+    def armature(self) -> np.ndarray:
+        """Rotor inertia not among the parameters [kg m²]: 0 if identified, else the given one."""
+        return np.zeros(self.n) if self.identify_armature else self._rotor.copy()
+
+    @property
+    def friction_index(self) -> np.ndarray:
+        """(n, 2): base indices of joint j's viscous and Coulomb coefficients."""
+        return self._fi.copy()
+
+    def payload_direction(self) -> np.ndarray:
+        """∂σ_b/∂m of the payload (point mass, and inertia per kg, at ``payload_frame``), (p,)."""
+        return self._dir_b.copy()
+
+    def payload_direction_standard(self) -> np.ndarray:
+        """∂σ_s/∂m of the payload, (p_s,)."""
+        return self._dir_s.copy()
+
+    def with_payload(self, mass: float) -> UrdfModel:
+        """The same arm carrying ``mass`` [kg] at ``payload_frame``."""
+        if self.payload_frame is None:
+            raise UrdfError("this model has no payload_frame")
+        if not (isinstance(mass, (int, float, np.floating)) and math.isfinite(mass) and mass >= 0):
+            raise UrdfError(f"payload mass must be finite and >= 0 [kg], got {mass!r}")
+        return UrdfModel(self._arm, base=self.base, path=self.urdf_path, locked=self.locked,
+                         payload_frame=self.payload_frame, payload_inertia=self._G,
+                         payload_mass=float(mass), identify_armature=self.identify_armature)
+
+    def mass_is_pd(self, sigma, q) -> bool:
+        """Whether M(q; σ) + diag(armature) is positive definite at q (n,) or at every row of q (k, n)."""
+        for qi in np.atleast_2d(np.asarray(q, float)):
+            try:
+                np.linalg.cholesky(self.inertia(qi, sigma) + np.diag(self.armature))
+            except np.linalg.LinAlgError:
+                return False
+        return True
+
+    def project(self, sigma, P=None) -> np.ndarray:
+        """Base parameters of the physically consistent standard parameters nearest the nominal
+        ones that reproduce ``sigma`` (:func:`pidac.models.consistent.nearest_consistent`); M̂ of the result is positive definite for every q, and
+        :meth:`inertia`, :meth:`bias`, :meth:`gravity` with it run Pinocchio's crba/rnea on the
+        consistent parameters. Returns a new array (p,)."""
+        sig_s = self.project_standard(sigma, P)
+        return self.base.to_base(sig_s)
+
+    def project_standard(self, sigma, P=None) -> np.ndarray:
+        """The consistent standard parameters σ_s behind :meth:`project`, (p_s,)."""
+        from .consistent import nearest_consistent
+        sig_s, info = nearest_consistent(self, self._sigma(sigma), P)
+        self._cache["info"] = info
+        out = self.base.to_base(sig_s)
+        models = self._cache.setdefault("models", {})
+        if len(models) >= 8:
+            models.clear()
+        m = self._pin_model(sig_s, armature=self.identify_armature)
+        models[out.tobytes()] = (m, m.createData())
+        return sig_s
+
+    def _projection(self):
+        """The fixed data of the projection (built on first use)."""
+        if "projection" not in self._cache:
+            from .consistent import Projection
+            self._cache["projection"] = Projection(self)
+        return self._cache["projection"]
+
+    # ------------------------------------------------------------------ URDF facts
+    @property
+    def position_limits(self) -> np.ndarray:
+        """(n, 2) lower and upper joint positions [rad or m] (±inf: none)."""
+        return np.column_stack([self._arm.lowerPositionLimit, self._arm.upperPositionLimit])
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """(n,) joint speed limits [rad/s or m/s] (inf: none)."""
+        return np.array(self._arm.velocityLimit, float)
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        """(n,) actuator torque (force) limits [N m or N] (inf: none)."""
+        return np.array(self._arm.effortLimit, float)
+
+    @property
+    def gravity_vector(self) -> np.ndarray:
+        """Gravity in the base frame [m/s²], (3,)."""
+        return np.array(self._arm.gravity.linear, float)
+
+    @property
+    def rotor_inertia(self) -> np.ndarray:
+        """The true rotor inertia per joint [kg m²] (whether identified or not)."""
+        return self._rotor.copy()
+
+    def pinocchio_model(self):
+        """A copy of the Pinocchio model of the physical arm: current payload, friction, and
+        ``model.armature`` = the true rotor inertia (for plants)."""
+        m = self._pin_model(self._sigma_s, armature=True)
+        if self.identify_armature:
+            m.armature = self._rotor.copy()
+        return m
