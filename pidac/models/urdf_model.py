@@ -374,6 +374,19 @@ class UrdfModel:
         return np.array(self._arm.gravity.linear, float)
 
     @property
+    def payload_inertia(self) -> np.ndarray:
+        """Payload inertia per kg about its point, in the payload frame's axes [m²], (3, 3)."""
+        return self._G.copy()
+
+    def payload_placement(self):
+        """(joint index j, R (3, 3), p (3,) [m]): the payload frame in the frame of joint j
+        (0-based among the n joints), or None without a payload frame."""
+        if self.payload_frame is None:
+            return None
+        f = self._arm.frames[self._arm.getFrameId(self.payload_frame)]
+        return f.parentJoint - 1, np.array(f.placement.rotation), np.array(f.placement.translation)
+
+    @property
     def rotor_inertia(self) -> np.ndarray:
         """The true rotor inertia per joint [kg m²] (whether identified or not)."""
         return self._rotor.copy()
