@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-__all__ = ["Projection", "is_consistent", "nearest_consistent", "pseudo_inertia"]
+__all__ = ["Projection", "is_consistent", "nearest_consistent", "objective", "pseudo_inertia"]
 
 _VECH = ((0, 0), (1, 1), (2, 2), (3, 3), (0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
 _W = np.array([1.0] * 4 + [np.sqrt(2.0)] * 6)
@@ -232,6 +232,27 @@ def _centre(pr, H, g, t, x, f, max_steps):
     return x, steps
 
 
+def _quadratic(model, sigma_b, P, mu):
+    """The objective as ½ xᵀHx - gᵀx + const in x = T σ_s, with its pieces."""
+    pr = model._projection()
+    W = _weights(pr, P)
+    b = W @ np.asarray(sigma_b, float)
+    At = (W @ pr.K) @ pr.Tinv                      # f(x) = ½‖At x - b‖² + ½ (μw)²‖x - x0‖²
+    x0 = pr.T @ pr.s0
+    w2 = (mu * float(np.linalg.norm(At, 2))) ** 2
+    H = At.T @ At + w2 * np.eye(pr.p)
+    g = At.T @ b + w2 * x0
+    const = 0.5 * float(b @ b) + 0.5 * w2 * float(x0 @ x0)
+    return pr, W, b, At, x0, H, g, const
+
+
+def objective(model, sigma_s, sigma_b, P=None, mu: float = 1e-4) -> float:
+    """The objective of the module docstring at standard parameters ``sigma_s`` [N² m²]."""
+    pr, _, _, _, _, H, g, const = _quadratic(model, sigma_b, P, mu)
+    x = pr.T @ np.asarray(sigma_s, float)
+    return float(0.5 * x @ (H @ x) - g @ x + const)
+
+
 def nearest_consistent(model, sigma_b, P=None, *, mu: float = 1e-4, rtol: float = 1e-6,
                        max_newton: int = 300) -> tuple[np.ndarray, dict]:
     """σ_s of the module docstring for ``model`` (a UrdfModel) and ``sigma_b``: (σ_s (p_s,), info).
@@ -240,20 +261,11 @@ def nearest_consistent(model, sigma_b, P=None, *, mu: float = 1e-4, rtol: float 
     ``rtol`` times the objective (or 1e-14 of ½‖W_b σ_b‖²). info: ``newton_steps``,
     ``converged``, ``torque_rms`` = ‖W_b (K σ_s - σ_b)‖ [N m], ``objective``.
     """
-    pr = model._projection()
-    W = _weights(pr, P)
-    sigma_b = np.asarray(sigma_b, float)
-    b = W @ sigma_b
-    At = (W @ pr.K) @ pr.Tinv                      # f(x) = ½‖At x - b‖² + ½ (μw)²‖x - x0‖², x = T σ
-    x0 = pr.T @ pr.s0
+    pr, W, b, At, x0, H, g, const = _quadratic(model, sigma_b, P, mu)
     r0 = float(np.linalg.norm(At @ x0 - b))
     if r0 <= 1e-12 * max(float(np.linalg.norm(b)), 1e-300) and _feasible(pr, x0):
-        return pr.s0.copy(), {"newton_steps": 0, "converged": True, "torque_rms": r0}
-    w2 = (mu * float(np.linalg.norm(At, 2))) ** 2
-    H = At.T @ At + w2 * np.eye(pr.p)
-    g = At.T @ b + w2 * x0
-
-    const = 0.5 * float(b @ b) + 0.5 * w2 * float(x0 @ x0)
+        return pr.s0.copy(), {"newton_steps": 0, "converged": True, "torque_rms": r0,
+                              "objective": 0.5 * r0 * r0}
 
     def f(x):                                      # the objective without its constant
         return 0.5 * x @ (H @ x) - g @ x
