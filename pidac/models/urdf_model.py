@@ -103,7 +103,7 @@ class UrdfModel:
     _FIELDS = ("_pin", "_arm", "_pm", "_data", "base", "urdf_path", "locked", "payload_frame",
                "payload_mass", "_G", "identify_armature", "n", "param_names", "standard_names",
                "joint_names", "_sigma_s", "_sigma_b", "_dir_s", "_dir_b", "_rotor", "_fi",
-               "_layout", "_il", "_cache")
+               "_ind", "_Ys", "_flat", "_Sb", "_il", "_cache")
     __slots__ = _FIELDS + ("_frozen",)
 
     def __init__(self, arm_model, *, base: BaseParameters, path: str, locked: dict,
@@ -141,8 +141,12 @@ class UrdfModel:
         s(self, "_sigma_b", base.to_base(sig))
         s(self, "_pm", self._pin_model(sig, armature=identify_armature))
         s(self, "_data", self._pm.createData())
-        s(self, "_layout", self._base_layout())
-        s(self, "_fi", np.column_stack([self._layout["fv_b"], self._layout["fc_b"]]))
+        s(self, "_fi", self._friction_index())
+        s(self, "_ind", base.independent)
+        s(self, "_Ys", np.zeros((n, len(base.standard_names))))   # work space of the regressors
+        r, p_s = np.arange(n), len(base.standard_names)
+        s(self, "_flat", tuple(r * p_s + k * n + r for k in (10, 11, 12)))   # diagonals of Y_s
+        s(self, "_Sb", np.stack([spatial_inertia(e) for e in np.eye(10)]).reshape(10, 36))
         s(self, "_il", np.tril_indices(n, -1))
         s(self, "_cache", {})
         for a in (self._sigma_s, self._sigma_b, self._dir_s, self._dir_b, self._fi, self._rotor, self._G):
@@ -173,23 +177,14 @@ class UrdfModel:
             m.armature = self._rotor.copy() if armature else np.zeros(n)
         return m
 
-    def _base_layout(self) -> dict:
-        """Where each kind of standard column sits among the base columns."""
-        n, ind = self.n, self.base.independent
-        pos = {int(k): b for b, k in enumerate(ind)}
-        inert = ind < 10 * n
-
-        def of(start):
-            b = [pos.get(start + j, -1) for j in range(n)]
-            return np.array(b), np.array([j for j in range(n) if b[j] >= 0])
-
-        fv_b, _ = of(10 * n)
-        fc_b, _ = of(11 * n)
-        if np.any(fv_b < 0) or np.any(fc_b < 0):  # pragma: no cover - friction columns are independent
+    def _friction_index(self) -> np.ndarray:
+        """(n, 2) base indices of the viscous and Coulomb columns (always independent columns:
+        no other column is linear in q̇ or in sign q̇ alone)."""
+        n, pos = self.n, {int(k): b for b, k in enumerate(self.base.independent)}
+        fi = np.array([[pos.get(10 * n + j, -1), pos.get(11 * n + j, -1)] for j in range(n)])
+        if np.any(fi < 0):  # pragma: no cover - see the docstring
             raise UrdfError("a friction column is not among the base columns")
-        ia_b, ia_j = of(12 * n) if self.identify_armature else (np.full(n, -1), np.array([], int))
-        return {"inert_b": np.flatnonzero(inert), "inert_s": ind[inert], "fv_b": fv_b, "fc_b": fc_b,
-                "ia_b": ia_b[ia_j] if ia_j.size else np.array([], int), "ia_j": ia_j}
+        return fi
 
     def _vec(self, x, what) -> np.ndarray:
         a = np.asarray(x, dtype=float)
@@ -206,36 +201,32 @@ class UrdfModel:
         """Nominal standard parameters σ_s (module docstring), shape (p_s,)."""
         return self._sigma_s.copy()
 
+    def _standard_into(self, q, dq, ddq, fv, fc, ia) -> np.ndarray:
+        """Y_s in the work space: Pinocchio's columns, then the friction/armature diagonals."""
+        Ys = self._Ys
+        Ys[:, :10 * self.n] = self._pin.computeJointTorqueRegressor(self._pm, self._data, q, dq, ddq)
+        flat = Ys.reshape(-1)
+        flat[self._flat[0]] = fv
+        flat[self._flat[1]] = fc
+        if self.identify_armature:
+            flat[self._flat[2]] = ia
+        return Ys
+
     def standard_regressor(self, q, dq, ddq) -> np.ndarray:
         """Y_s(q, q̇, q̈), shape (n, p_s): Y_s σ_s = M q̈ + h (with the armature if identified)."""
-        return standard_regressor(self._pin, self._pm, self._data, self.n, self.identify_armature,
-                                  self._vec(q, "q"), self._vec(dq, "dq"), self._vec(ddq, "ddq"))
-
-    def _fill(self, Yp, dq, ddq) -> np.ndarray:
-        L = self._layout
-        out = np.zeros((self.n, self.base.rank))
-        out[:, L["inert_b"]] = Yp[:, L["inert_s"]]
-        r = np.arange(self.n)
-        if dq is not None:
-            out[r, L["fv_b"]] = dq
-        if ddq is not None and L["ia_j"].size:
-            out[L["ia_j"], L["ia_b"]] = ddq[L["ia_j"]]
-        return out
+        q, dq, ddq = self._vec(q, "q"), self._vec(dq, "dq"), self._vec(ddq, "ddq")
+        return self._standard_into(q, dq, ddq, dq, np.sign(dq), ddq).copy()
 
     def regressor(self, q, dq, ddq) -> np.ndarray:
         """Base regressor Y_b(q, q̇, q̈) = Y_s[:, P1], shape (n, p): Y_b σ_b = M q̈ + h."""
         q, dq, ddq = self._vec(q, "q"), self._vec(dq, "dq"), self._vec(ddq, "ddq")
-        out = self._fill(self._pin.computeJointTorqueRegressor(self._pm, self._data, q, dq, ddq), dq, ddq)
-        out[np.arange(self.n), self._layout["fc_b"]] = np.sign(dq)
-        return out
+        return self._standard_into(q, dq, ddq, dq, np.sign(dq), ddq).take(self._ind, axis=1)
 
     def static_regressor(self, q, dq) -> np.ndarray:
         """Gravity and Coulomb columns: Y_b(q, 0, 0) + the sign(q̇) entries, shape (n, p)."""
         q, dq = self._vec(q, "q"), self._vec(dq, "dq")
         z = np.zeros(self.n)
-        out = self._fill(self._pin.computeJointTorqueRegressor(self._pm, self._data, q, z, z), None, None)
-        out[np.arange(self.n), self._layout["fc_b"]] = np.sign(dq)
-        return out
+        return self._standard_into(q, z, z, 0.0, np.sign(dq), 0.0).take(self._ind, axis=1)
 
     def _cached(self, sigma):
         if sigma is None:
@@ -254,13 +245,14 @@ class UrdfModel:
         return self._inertia_general(q, self._sigma(sigma))
 
     def _inertia_general(self, q, sigma_b) -> np.ndarray:
+        """Σ_i J_iᵀ S(φ_i) J_i + diag(I_a), φ = a standard vector with K φ = σ_b (any σ_b)."""
         pin, n = self._pin, self.n
         phi = self.base.lift(sigma_b)
         pin.computeJointJacobians(self._pm, self._data, q)
-        M = np.zeros((n, n))
-        for i in range(1, n + 1):
-            J = pin.getJointJacobian(self._pm, self._data, i, pin.ReferenceFrame.LOCAL)
-            M += J.T @ spatial_inertia(phi[10 * (i - 1):10 * i]) @ J
+        local = pin.ReferenceFrame.LOCAL
+        J = np.stack([pin.getJointJacobian(self._pm, self._data, i, local) for i in range(1, n + 1)])
+        S = (phi[:10 * n].reshape(n, 10) @ self._Sb).reshape(n, 6, 6)
+        M = (np.swapaxes(J, 1, 2) @ S @ J).sum(axis=0)
         if self.identify_armature:
             M[np.diag_indices(n)] += phi[12 * n:13 * n]
         return 0.5 * (M + M.T)
