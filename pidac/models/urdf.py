@@ -16,6 +16,20 @@ n actuated joints carries one body of 10 inertial parameters. ``locked_joints`` 
 the given position (0 when given by name only) with ``pinocchio.buildReducedModel``.
 
 Bad input raises :class:`UrdfError` (a ValueError) with a one-line message.
+
+Use::
+
+    from pidac.models.urdf import from_urdf
+    from pidac.models.robots import robot                   # or the ready arms
+    from pidac.plants.pinocchio import PinocchioPlant
+    from pidac.plants.mujoco_urdf import MujocoUrdfPlant
+
+    model = from_urdf("arm.urdf", payload_frame="tool0", payload_mass=0.5)   # or robot("panda")
+    plant = PinocchioPlant(model, dt=2e-3, substeps=20, friction="tanh")     # or MujocoUrdfPlant
+    plant.reset(q0)
+    Y = model.regressor(q, dq, ddq)      # (n, p) in base parameters; model.params() the nominal σ
+    sigma_ok = model.project(sigma_hat)  # M̂ ≻ 0: model.inertia(q, sigma_ok) (crba, fast)
+    plant.set_payload(1.2)               # run-time payload change; plant.true_model is the truth
 """
 from __future__ import annotations
 

@@ -95,7 +95,7 @@ def spatial_inertia(phi) -> np.ndarray:
 
 
 class UrdfModel:
-    """An n-joint URDF arm (see the module docstring); built by :func:`pidac.models.from_urdf`.
+    """An n-joint URDF arm (see the module docstring); built by :func:`pidac.models.urdf.from_urdf`.
 
     Frozen: no method changes it (:meth:`with_payload` returns a new model).
     """
@@ -187,6 +187,7 @@ class UrdfModel:
         return fi
 
     def _vec(self, x, what) -> np.ndarray:
+        """x as a float array of shape (n,), or a one-line ValueError naming ``what``."""
         a = np.asarray(x, dtype=float)
         if a.shape != (self.n,):
             raise ValueError(f"{what} must have shape ({self.n},), got {a.shape}")
@@ -229,6 +230,7 @@ class UrdfModel:
         return self._standard_into(q, z, z, 0.0, np.sign(dq), 0.0).take(self._ind, axis=1)
 
     def _cached(self, sigma):
+        """(Pinocchio model, data) holding σ: the nominal one, one made by :meth:`project`, or (None, None)."""
         if sigma is None:
             return self._pm, self._data
         hit = self._cache.get("models", {}).get(np.asarray(sigma, float).tobytes())
@@ -258,6 +260,7 @@ class UrdfModel:
         return 0.5 * (M + M.T)
 
     def _sigma(self, sigma) -> np.ndarray:
+        """sigma as base parameters (p,), or a one-line ValueError."""
         s = np.asarray(sigma, dtype=float)
         if s.shape != (self.base.rank,):
             raise ValueError(f"sigma must have shape ({self.base.rank},) (base parameters), got {s.shape}")
@@ -386,7 +389,4 @@ class UrdfModel:
     def pinocchio_model(self):
         """A copy of the Pinocchio model of the physical arm: current payload, friction, and
         ``model.armature`` = the true rotor inertia (for plants)."""
-        m = self._pin_model(self._sigma_s, armature=True)
-        if self.identify_armature:
-            m.armature = self._rotor.copy()
-        return m
+        return self._pin_model(self._sigma_s, armature=True)
