@@ -97,7 +97,7 @@ def measure(quick: bool = False) -> dict:
     t0 = time.perf_counter()
     model.project(bad)
     out["project_ms"] = (time.perf_counter() - t0) * 1e3
-    out["project_newton_steps"] = model._cache["info"]["newton_steps"]
+    out["project_newton_steps"] = model.last_projection["newton_steps"]
     t_end = 1.0 if quick else 15.0
     out["t_end_s"] = t_end
     out["pd_law_us"] = _pd_law_us(model)

@@ -340,6 +340,12 @@ class UrdfModel:
         models[out.tobytes()] = (m, m.createData())
         return sig_s
 
+    @property
+    def last_projection(self) -> dict:
+        """What the last :meth:`project` did: ``newton_steps``, ``converged``, ``objective``,
+        ``torque_rms`` [N m] (empty before the first call)."""
+        return dict(self._cache.get("info", {}))
+
     def _projection(self):
         """The fixed data of the projection (built on first use)."""
         if "projection" not in self._cache:

@@ -23,11 +23,45 @@ from typing import Literal
 
 import numpy as np
 
+from .._jit import njit
+from ..models.paper_arm import FRICTION_CODES
 from ..models.urdf import pinocchio_module
 
 __all__ = ["FRICTIONS", "PinocchioPlant"]
 
 FRICTIONS = ("tanh", "sign", "none")
+
+
+# The arithmetic between the ABA calls, compiled: one call per RK4 stage instead of about ten
+# small NumPy operations (the ABA itself is Pinocchio's, called from Python).
+
+@njit
+def _drive(tau, fv, fc, mode, eps, v, out):
+    """out = τ - c_v q̇ - c_c f(q̇): the torque given to the ABA (f by ``mode``, as the native plant)."""
+    for j in range(tau.shape[0]):
+        c = 0.0
+        if mode == 1:
+            c = math.tanh(v[j] / eps)
+        elif mode == 2:
+            c = 1.0 if v[j] > 0.0 else (-1.0 if v[j] < 0.0 else 0.0)
+        out[j] = tau[j] - fv[j] * v[j] - fc[j] * c
+
+
+@njit
+def _stage(q, v, k_q, a, h, tau, fv, fc, mode, eps, q_out, v_out, f_out):
+    """The next RK4 stage state q + h k_q, v + h a, and its ABA torque."""
+    for j in range(q.shape[0]):
+        q_out[j] = q[j] + h * k_q[j]
+        v_out[j] = v[j] + h * a[j]
+    _drive(tau, fv, fc, mode, eps, v_out, f_out)
+
+
+@njit
+def _combine(q, v, v2, v3, v4, a1, a2, a3, a4, h6):
+    """RK4 update in place: q += h/6 (v + 2v2 + 2v3 + v4), v += h/6 (a1 + 2a2 + 2a3 + a4)."""
+    for j in range(q.shape[0]):
+        q[j] += h6 * (v[j] + 2.0 * v2[j] + 2.0 * v3[j] + v4[j])
+        v[j] += h6 * (a1[j] + 2.0 * a2[j] + 2.0 * a3[j] + a4[j])
 
 
 def check_sampling(dt, substeps, friction, friction_eps, allowed=FRICTIONS) -> None:
@@ -57,6 +91,8 @@ class PinocchioPlant:
         self.t = 0.0
         self._q = np.zeros(self.n)
         self._v = np.zeros(self.n)
+        z = np.zeros((10, self.n))                 # stage states and ABA torques
+        self._buf = ((z[0], z[1], z[2]), (z[3], z[4], z[5]), (z[6], z[7], z[8], z[9]))
         self._set_model(model)
 
     def _set_model(self, model) -> None:
@@ -87,7 +123,7 @@ class PinocchioPlant:
         return self._v.copy()
 
     def _acc(self, q, v, tau):
-        """q̈ = ABA(q, q̇, τ - friction(q̇))."""
+        """q̈ = ABA(q, q̇, τ - friction(q̇)) (plain NumPy; the reference of :meth:`step`'s kernels)."""
         f = tau - self._fv * v
         if self._coulomb:
             f = f - self._fc * (np.tanh(v / self.eps) if self.friction == "tanh" else np.sign(v))
@@ -101,17 +137,20 @@ class PinocchioPlant:
         tau = np.clip(tau, -self.limit, self.limit)
         h = self.dt / self.substeps
         hh, h6 = 0.5 * h, h / 6.0
-        q, v, acc = self._q, self._v, self._acc
+        aba, pm, pd = self._pin.aba, self._pm, self._pd
+        fv, fc, eps = self._fv, self._fc, self.eps
+        mode = FRICTION_CODES[self.friction] if self._coulomb else 0
+        q, v = self._q, self._v
+        (q2, q3, q4), (v2, v3, v4), (f1, f2, f3, f4) = self._buf
         for _ in range(self.substeps):
-            a1 = acc(q, v, tau)
-            v2 = v + hh * a1
-            a2 = acc(q + hh * v, v2, tau)
-            v3 = v + hh * a2
-            a3 = acc(q + hh * v2, v3, tau)
-            v4 = v + h * a3
-            a4 = acc(q + h * v3, v4, tau)
-            q = q + h6 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v = v + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        self._q[:], self._v[:] = q, v
+            _drive(tau, fv, fc, mode, eps, v, f1)
+            a1 = aba(pm, pd, q, v, f1)
+            _stage(q, v, v, a1, hh, tau, fv, fc, mode, eps, q2, v2, f2)
+            a2 = aba(pm, pd, q2, v2, f2)
+            _stage(q, v, v2, a2, hh, tau, fv, fc, mode, eps, q3, v3, f3)
+            a3 = aba(pm, pd, q3, v3, f3)
+            _stage(q, v, v3, a3, h, tau, fv, fc, mode, eps, q4, v4, f4)
+            a4 = aba(pm, pd, q4, v4, f4)
+            _combine(q, v, v2, v3, v4, a1, a2, a3, a4, h6)
         self.t += self.dt
         return tau

@@ -51,7 +51,7 @@ def test_reachable_estimate_is_reproduced(name, request):
     sig_s = m.project_standard(target)
     out = m.base.to_base(sig_s)
     err = np.max(np.abs(out - target)) / np.max(np.abs(target))
-    print(f"{name}: reproduction error {err:.1e} relative, {m._cache['info']}")
+    print(f"{name}: reproduction error {err:.1e} relative, {m.last_projection}")
     assert err < 1e-5
     assert is_consistent(sig_s[:10 * m.n])
 
