@@ -330,7 +330,10 @@ class UrdfModel:
     def project_standard(self, sigma, P=None) -> np.ndarray:
         """The consistent standard parameters σ_s behind :meth:`project`, (p_s,)."""
         from .consistent import nearest_consistent
-        sig_s, info = nearest_consistent(self, self._sigma(sigma), P)
+        sigma = self._sigma(sigma)
+        if not np.all(np.isfinite(sigma)):
+            raise ValueError("sigma has non-finite entries: nothing to project")
+        sig_s, info = nearest_consistent(self, sigma, P)
         self._cache["info"] = info
         out = self.base.to_base(sig_s)
         models = self._cache.setdefault("models", {})

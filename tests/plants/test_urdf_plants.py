@@ -153,3 +153,15 @@ def test_interface_and_limits():
             PinocchioPlant(m, **bad)
     with pytest.raises(ValueError, match="shape"):
         p.step(np.zeros(6))
+
+
+def test_make_urdf_plant_by_name():
+    from pidac.plants.urdf import make_urdf_plant
+    m = robot("paper")
+    assert isinstance(make_urdf_plant(m, "native", substeps=10), PinocchioPlant)
+    mj = make_urdf_plant(m, "mujoco", dt=1e-3)
+    assert isinstance(mj, MujocoUrdfPlant) and mj.dt == 1e-3
+    with pytest.raises(ValueError, match="unknown plant 'ode'"):
+        make_urdf_plant(m, "ode")
+    with pytest.raises(ValueError, match="non-finite"):
+        m.project(np.full(m.base.rank, np.nan))
