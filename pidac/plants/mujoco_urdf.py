@@ -4,9 +4,10 @@ The URDF is read by MuJoCo's own parser (``mujoco.MjSpec.from_file``), not from 
 model, so the cross-check (tests/plants) compares two readings of the same file. Edits
 before compiling (:func:`urdf_spec`):
 
-* ``strippath = True`` and ``meshdir`` = the URDF's folder (MuJoCo ≥ 3.7 needs both to load
-  ``package://`` paths); every geom and mesh is deleted (the .dae visuals cannot be decoded,
-  and the arm needs no contact); ``fusestatic`` off, so the payload body stays a body;
+* ``strippath = True`` and ``meshdir`` = the URDF's folder (without them MuJoCo 4.0.1 cannot
+  open ``package://`` mesh paths); then every geom and mesh is deleted (the arm needs no
+  contact, and the .dae visuals cannot be decoded), so no mesh file is read at all;
+  ``fusestatic`` off, so the payload body stays a body;
 * locked joints are deleted and their child body fixed at the locked position (hinge: rotated
   about the axis, slide: shifted), equality constraints on them (``<mimic>``) deleted;
 * joint limits off (the Pinocchio plant has none either), ``damping`` = c_v, ``armature`` =
