@@ -12,7 +12,8 @@ before compiling (:func:`urdf_spec`):
   about the axis, slide: shifted), equality constraints on them (``<mimic>``) deleted;
 * joint limits off (the Pinocchio plant has none either), ``damping`` = c_v, ``armature`` =
   the rotor inertia, ``frictionloss`` = c_c only with ``friction="frictionloss"``, all from the
-  model; gravity from the model; contacts disabled; timestep = dt / substeps;
+  model; gravity from the model; contacts disabled (and the constraint solver, unless
+  ``frictionloss``); timestep = dt / substeps;
 * a body ``pidac_payload`` welded at the payload frame (pose from Pinocchio's frame placement in
   its joint's frame, the same as the MuJoCo body frame of that joint's child link), mass m_p,
   inertia m_p·G (G per kg, principal axes in ``iquat``).
@@ -127,6 +128,8 @@ def urdf_spec(model, *, friction: str = "tanh", timestep: float = 1e-4, integrat
     spec.option.integrator = getattr(mj.mjtIntegrator, f"mjINT_{integrator.upper()}")
     spec.option.gravity = model.gravity_vector
     spec.option.disableflags |= mj.mjtDisableBit.mjDSBL_CONTACT
+    if friction != "frictionloss":     # no constraint is left: skip the solver's set-up
+        spec.option.disableflags |= mj.mjtDisableBit.mjDSBL_CONSTRAINT
     if model.payload_frame is not None:
         j, R, p = model.payload_placement()
         parent = spec.joint(model.joint_names[j]).parent
