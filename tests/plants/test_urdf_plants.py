@@ -165,3 +165,12 @@ def test_make_urdf_plant_by_name():
         make_urdf_plant(m, "ode")
     with pytest.raises(ValueError, match="non-finite"):
         m.project(np.full(m.base.rank, np.nan))
+
+
+def test_mujoco_dry_friction_only_in_frictionloss_mode():
+    m = robot("paper")
+    fc = m.params()[m.friction_index[:, 1]]
+    assert np.all(fc > 0)
+    np.testing.assert_array_equal(MujocoUrdfPlant(m, friction="frictionloss").model.dof_frictionloss, fc)
+    np.testing.assert_array_equal(MujocoUrdfPlant(m, friction="tanh").model.dof_frictionloss, 0.0)
+    np.testing.assert_array_equal(MujocoUrdfPlant(m).model.dof_damping, m.params()[m.friction_index[:, 0]])
