@@ -29,7 +29,7 @@ _ERD = "example-robot-data"
 _PREFIX = "cmeel.prefix/share/example-robot-data/robots/"
 
 #: name -> (URDF path relative to the robots folder, or None for the paper arm; from_urdf defaults)
-ROBOTS = {
+ROBOTS: dict[str, tuple[str | None, dict]] = {
     "ur5": ("ur_description/urdf/ur5_robot.urdf", {"payload_frame": "tool0"}),
     "panda": ("panda_description/urdf/panda.urdf",
               {"payload_frame": "panda_link8",

@@ -96,7 +96,7 @@ def _check_inertials(root: ET.Element, path) -> None:
                     raise UrdfError(f"URDF {path}: link '{name}' has inertia {k}={v!r}")
 
 
-def _continuous_to_revolute(root: ET.Element) -> list[str]:
+def _continuous_to_revolute(root: ET.Element) -> list[str | None]:
     """Rewrite continuous joints as revolute ones with ±_BIG limits (in place); their names."""
     names = []
     for j in root.iter("joint"):

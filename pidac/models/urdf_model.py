@@ -27,6 +27,7 @@ Not thread-safe: one Pinocchio ``Data`` per model is the work space of every cal
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -100,11 +101,38 @@ class UrdfModel:
     Frozen: no method changes it (:meth:`with_payload` returns a new model).
     """
 
-    _FIELDS = ("_pin", "_arm", "_pm", "_data", "base", "urdf_path", "locked", "payload_frame",
-               "payload_mass", "_G", "identify_armature", "n", "param_names", "standard_names",
-               "joint_names", "_sigma_s", "_sigma_b", "_dir_s", "_dir_b", "_rotor", "_fi",
-               "_ind", "_Ys", "_flat", "_Sb", "_il", "_cache")
-    __slots__ = _FIELDS + ("_frozen",)
+    __slots__ = ("_pin", "_arm", "_pm", "_data", "base", "urdf_path", "locked", "payload_frame",
+                 "payload_mass", "_G", "identify_armature", "n", "param_names", "standard_names",
+                 "joint_names", "_sigma_s", "_sigma_b", "_dir_s", "_dir_b", "_rotor", "_fi",
+                 "_ind", "_Ys", "_flat", "_Sb", "_il", "_cache", "_frozen")
+    n: int
+    param_names: tuple[str, ...]
+    standard_names: tuple[str, ...]
+    joint_names: tuple[str, ...]
+    base: BaseParameters
+    urdf_path: str
+    locked: dict
+    payload_frame: str | None
+    payload_mass: float
+    identify_armature: bool
+    _pin: Any
+    _arm: Any              # the Pinocchio model of the arm without payload (never changed)
+    _pm: Any               # ... with the payload and σ's friction: the nominal model
+    _data: Any
+    _G: np.ndarray
+    _sigma_s: np.ndarray
+    _sigma_b: np.ndarray
+    _dir_s: np.ndarray
+    _dir_b: np.ndarray
+    _rotor: np.ndarray
+    _fi: np.ndarray
+    _ind: np.ndarray
+    _Ys: np.ndarray
+    _flat: tuple
+    _Sb: np.ndarray
+    _il: tuple
+    _cache: dict           # projections (a cache: results do not depend on it)
+    _frozen: bool
 
     def __init__(self, arm_model, *, base: BaseParameters, path: str, locked: dict,
                  payload_frame: str | None, payload_inertia, payload_mass: float,

@@ -64,9 +64,9 @@ def _lock(mj, spec, name: str, value: float) -> None:
     if value != 0.0:
         pos, quat = np.array(body.pos, float), np.array(body.quat, float)
         axis = np.array(j.axis, float) / np.linalg.norm(j.axis)
-        R = np.zeros(9)
-        mj.mju_quat2Mat(R, quat)
-        R = R.reshape(3, 3)
+        R9 = np.zeros(9)
+        mj.mju_quat2Mat(R9, quat)
+        R = R9.reshape(3, 3)
         if j.type == mj.mjtJoint.mjJNT_HINGE:
             qa = np.zeros(4)
             mj.mju_axisAngle2Quat(qa, axis, value)
