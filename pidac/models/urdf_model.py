@@ -339,7 +339,10 @@ class UrdfModel:
                          payload_mass=float(mass), identify_armature=self.identify_armature)
 
     def mass_is_pd(self, sigma, q) -> bool:
-        """Whether M(q; σ) + diag(armature) is positive definite at q (n,) or at every row of q (k, n)."""
+        """Whether M(q; σ) + diag(armature) is positive definite at q (n,) or at every row of q
+        (k, n); True at once for a σ returned by :meth:`project` (consistent: ≻ 0 for every q)."""
+        if sigma is not None and self._cached(sigma)[0] is not None:
+            return True
         for qi in np.atleast_2d(np.asarray(q, float)):
             try:
                 np.linalg.cholesky(self.inertia(qi, sigma) + np.diag(self.armature))
