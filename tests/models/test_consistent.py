@@ -67,6 +67,8 @@ def test_unreachable_estimate_gives_a_positive_definite_optimum(name, request):
     out = m.base.to_base(sig_s)
     assert is_consistent(sig_s[:10 * m.n]) and np.all(sig_s[10 * m.n:] >= 0)
     assert m.mass_is_pd(out, qs)
+    for q in qs:                              # checked, not taken from the cache
+        assert np.linalg.eigvalsh(m._inertia_general(q, out) + np.diag(m.armature))[0] > 0
     for q in qs[:5]:                          # M̂ from the cached consistent model == from σ_b
         M_fast = m.inertia(q, out)
         M_gen = m._inertia_general(q, out)
