@@ -13,7 +13,8 @@ Measured side by side in one run (interleaved repetitions, medians, :mod:`pidac.
   0.1 ms) under a PD law with gravity feedforward from the model,
   τ = g(q) + K_p (q_d - q) - K_d q̇, K_p = ω² diag M(q₀), K_d = 2ω diag M(q₀), ω = 20 rad/s,
   q_d = q₀ + 0.2 sin(2π t / 5) rad on every joint, q₀ the Panda's usual home posture; the wall
-  time includes the PD law and g(q) from Python (``pd_law_us`` per sample, measured apart).
+  time includes the PD law and g(q) from Python (``pd_law_us`` per sample, measured apart);
+  ``run_*_cpu_s`` is the process CPU time of the same run (less sensitive to other load).
   Targets (issue 11): <= 5 s on the Pinocchio plant, <= 3 s on MuJoCo.
 
 ``quick``: a 1 s run and few repetitions (indicative only).
@@ -59,22 +60,22 @@ def _algorithms(model, reps: int) -> dict:
     return {f"{k}_us": v["median"] * 1e6 for k, v in r.items()}
 
 
-def _run(plant, model, t_end: float) -> tuple[float, float]:
-    """Wall time [s] of the PD run on ``plant`` and the final tracking error [rad]."""
+def _run(plant, model, t_end: float) -> tuple[float, float, float]:
+    """Wall and CPU time [s] of the PD run on ``plant``, and the final tracking error [rad]."""
     dt = plant.dt
     M0 = np.diag(model.inertia(Q_HOME))
     w = 20.0
     kp, kd = w * w * M0, 2.0 * w * M0
     plant.reset(Q_HOME)
     steps = int(round(t_end / dt))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for k in range(steps):
         q, dq = plant.q, plant.dq
         qd = Q_HOME + 0.2 * np.sin(2 * np.pi * k * dt / 5.0)
         plant.step(model.gravity(q) + kp * (qd - q) - kd * dq)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     qd = Q_HOME + 0.2 * np.sin(2 * np.pi * steps * dt / 5.0)
-    return wall, float(np.max(np.abs(plant.q - qd)))
+    return wall, cpu, float(np.max(np.abs(plant.q - qd)))
 
 
 def _pd_law_us(model, reps: int = 2000) -> float:
@@ -102,8 +103,9 @@ def measure(quick: bool = False) -> dict:
     out["t_end_s"] = t_end
     out["pd_law_us"] = _pd_law_us(model)
     for name, plant in (("pinocchio", PinocchioPlant(model)), ("mujoco", MujocoUrdfPlant(model))):
-        wall, err = _run(plant, model, t_end)
+        wall, cpu, err = _run(plant, model, t_end)
         out[f"run_{name}_s"] = wall
+        out[f"run_{name}_cpu_s"] = cpu
         out[f"run_{name}_final_error_rad"] = err
         out[f"realtime_factor_{name}"] = t_end / wall
     out["target_pinocchio_s"], out["target_mujoco_s"] = 5.0, 3.0
