@@ -67,6 +67,8 @@ def _run(plant, model, t_end: float) -> tuple[float, float, float]:
     w = 20.0
     kp, kd = w * w * M0, 2.0 * w * M0
     plant.reset(Q_HOME)
+    plant.step(model.gravity(Q_HOME))      # warm-up: compiled kernels loaded before timing
+    plant.reset(Q_HOME)
     steps = int(round(t_end / dt))
     t0, c0 = time.perf_counter(), time.process_time()
     for k in range(steps):
