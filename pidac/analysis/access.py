@@ -1,0 +1,156 @@
+"""What the analysis reads from a scenario: the arm's M(q) and h(q, q̇), and the controller options.
+
+This is the one place that touches the model layer and the scenario schema (the model layer
+is being rewritten for n joints; today the paper arm's ``sc.arm.base_params()`` and
+:func:`pidac.models.paper_arm.inertia` / :func:`~pidac.models.paper_arm.bias`). Everything
+else in :mod:`pidac.analysis` works on the frozen :class:`LoopSpec` returned here.
+
+M̂ for the DAC term (``controller.mass_matrix``), as the controller builds it (Eq. 1):
+``nominal`` M(q; J_model) + diag(Ia_model); ``estimate``: the identifier's *starting*
+estimate σ0 (``zero`` → projected to J1 = J2 = jmin, J3 = 0; ``nominal`` → J_model), since
+the linear loop has no identifier (the identification study finds the paper's M̂ stays a few
+% of M); ``oracle`` the plant's M + Ia; ``scaled-true`` s·(M + Ia); ``zero`` 0. Units: SI.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["LoopSpec", "loop_spec", "ESDSStage"]
+
+
+@dataclass(frozen=True)
+class ESDSStage:
+    """One ESDS stage over the joints: UR² (n,), S (n,), φ (n,) (Table 2), discretization."""
+    ur2: tuple
+    s: tuple
+    phi: tuple
+    method: str = "euler"
+    substeps: int = 1
+
+
+@dataclass(frozen=True)
+class LoopSpec:
+    """Everything the linear loop needs, frozen; angles rad, torques N m, times s.
+
+    ``plant_M(q)``, ``plant_h(q, dq)``: the plant's M + diag(Ia) and h without Coulomb
+    friction (a torque disturbance of ±C_c, not a linear term); ``model_M(q)``: M̂ of the DAC;
+    ``need(q, dq, ddq, after)``: the torque the plant needs along the reference (with the
+    plant's smoothed Coulomb friction), before or after the payload change.
+    """
+    name: str
+    n: int
+    dt: float
+    kind: str
+    memory: str
+    lpf_position: str
+    lpf_cutoff_hz: float
+    kp: tuple
+    ki: tuple
+    kd: tuple
+    integral: str
+    esds1: ESDSStage
+    esds2: ESDSStage
+    encoder_resolution: float
+    delay: int
+    amplitude: float
+    period: float
+    t_end: float
+    t_change: float | None
+    plant_M: object
+    plant_h: object
+    model_M: object
+    need: object
+    lambda_min: float
+
+
+def _esds_stages(c):
+    """Table 2's subscripted ESDS values, read as stage (default) or joint, like the controller."""
+    tab = (c.esds_ur2, c.esds_s, c.esds_phi)
+    out = []
+    for stage in (1, 2):
+        if c.esds == "stage":
+            ur2, s, phi = ((v[stage - 1],) * 2 for v in tab)
+        else:
+            ur2, s, phi = (tuple(v) for v in tab)
+        out.append(ESDSStage(tuple(map(float, ur2)), tuple(map(float, s)), tuple(map(float, phi)),
+                             c.esds_method, int(c.esds_substeps)))
+    return out
+
+
+def _model_arm(sc):
+    c = sc.controller
+    model = sc.arm if c.model_payload is None else sc.arm.replace(mp=c.model_payload)
+    if c.model_rotor_inertia == "plant":
+        ia = np.asarray(sc.arm.rotor_inertia, float)
+    elif c.model_rotor_inertia == "none":
+        ia = np.zeros(2)
+    else:
+        ia = np.asarray(c.model_rotor_inertia, float)
+    return model.base_params(), ia
+
+
+def _mhat_params(sc, J_model):
+    """σ that the DAC's M̂ is built from for ``mass_matrix = estimate`` (its start value)."""
+    from ..blocks.rls import inertia_is_pd, project_inertia
+    ident = sc.controller.identification
+    sig = J_model.copy() if ident.sigma0 == "nominal" else np.zeros(9)
+    if not inertia_is_pd(sig):
+        if sc.controller.mhat_fallback == "projection":
+            project_inertia(sig, ident.jmin, ident.margin)
+        elif sc.controller.mhat_fallback == "nominal":
+            sig = J_model.copy()
+    return sig
+
+
+def loop_spec(sc, *, payload: float | None = None, delay: int | None = None) -> LoopSpec:
+    """The :class:`LoopSpec` of scenario ``sc``; ``payload`` [kg] replaces the plant's m_p
+    (the controller's model keeps the scenario's); ``delay`` [samples] overrides faults.delay."""
+    from ..models.paper_arm import bias, inertia
+    c, s = sc.controller, sc.simulation
+    arm = sc.arm if payload is None else sc.arm.replace(mp=float(payload))
+    J = arm.base_params()
+    Ia = np.asarray(arm.rotor_inertia, float)
+    J_nf = J.copy()
+    J_nf[4] = J_nf[6] = 0.0                      # Coulomb terms: a disturbance, not linearized
+    J_model, Ia_model = _model_arm(sc)
+    if c.mass_matrix == "nominal":
+        def model_M(q):
+            return inertia(J_model, q) + np.diag(Ia_model)
+    elif c.mass_matrix == "estimate":
+        sig = _mhat_params(sc, J_model)
+
+        def model_M(q):
+            return inertia(sig, q) + np.diag(Ia_model)
+    elif c.mass_matrix == "zero":
+        def model_M(q):
+            return np.zeros((2, 2))
+    else:
+        scale = c.mass_scale if c.mass_matrix == "scaled-true" else 1.0
+
+        def model_M(q):
+            return scale * (inertia(J, q) + np.diag(Ia))
+    arms_after = [sc.arm.replace(mp=p.mp) for p in sc.payload]
+    J_after = arms_after[0].base_params() if arms_after and payload is None else J
+    eps = s.friction_eps
+
+    def need(q, dq, ddq, after=False):
+        Jx = J_after if after else J
+        fr = "tanh" if s.friction == "tanh" else ("none" if s.friction == "none" else "sign")
+        return inertia(Jx, q) @ ddq + Ia * ddq + bias(Jx, q, dq, friction=fr, eps=eps)
+
+    e1, e2 = _esds_stages(c)
+    lam = float(arm.lambda_min())
+    return LoopSpec(
+        name=sc.name, n=2, dt=float(s.dt), kind=c.kind, memory=c.memory, lpf_position=c.lpf_position,
+        lpf_cutoff_hz=float(c.lpf_cutoff_hz), kp=tuple(map(float, c.kp)), ki=tuple(map(float, c.ki)),
+        kd=tuple(map(float, c.kd)), integral=c.integral, esds1=e1, esds2=e2,
+        encoder_resolution=float(c.encoder_resolution),
+        delay=int(sc.faults.delay if delay is None else delay),
+        amplitude=float(sc.reference.amplitude), period=float(sc.reference.period),
+        t_end=float(s.t_end), t_change=None if payload is not None else sc.t_change,
+        plant_M=lambda q: inertia(J, q) + np.diag(Ia),
+        plant_h=lambda q, dq: bias(J_nf, q, dq, friction="none"),
+        model_M=model_M, need=need, lambda_min=lam)
+
