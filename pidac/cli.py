@@ -97,6 +97,8 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="timing of the blocks, the controller step and whole runs")
     b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     b.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+    from .analysis.cli import add_parser as _analysis_parsers
+    _analysis_parsers(sub)
     return p
 
 
@@ -162,6 +164,9 @@ def main(argv=None) -> int:
     from .sim.scenario import ScenarioError, one_line
     try:
         a = _parser().parse_args(argv)
+        from .analysis.cli import COMMANDS as _ANALYSIS, run as _analysis_run
+        if a.cmd in _ANALYSIS:
+            return _analysis_run(a)
         return {"scenarios": _cmd_scenarios, "run": _cmd_run, "reproduce": _cmd_reproduce,
                 "faults": _cmd_faults, "soak": _cmd_soak, "bench": _cmd_bench}[a.cmd](a)
     except BrokenPipeError:        # e.g. `pidac scenarios | head -1`: stop quietly

@@ -22,7 +22,7 @@ import numpy as np
 from .access import LoopSpec, loop_spec
 from .describing import random_input_gains
 from .loop import sampled_loop
-from .margins import frequency_grid, freq_response, loop_margins
+from .margins import frequency_grid, loop_margins
 from .plant_lin import configurations
 from .result import AnalysisResult, ConfigResult
 
@@ -47,9 +47,9 @@ def config_result(spec: LoopSpec, t: float, delay: int | None = None, w=None) ->
     """Poles, margins, noise gain and ESDS σ/φ RMS of the loop frozen at time t."""
     lp = sampled_loop(spec, t, delay)
     w = frequency_grid(spec.dt) if w is None else w
-    m = loop_margins(-freq_response(lp.G, w), w, spec.dt)
     n = spec.n
     pmax = float(np.max(np.abs(lp.poles)))
+    m = loop_margins(-lp.loop_response(w), w, spec.dt, stable=pmax < 1.0)
     hz, mod, zeta = critical_pole(lp.poles, spec.dt)
     q_rms = spec.encoder_resolution / math.sqrt(12.0)
     ng = lp.h2(slice(0, n), slice(0, n))
@@ -58,6 +58,7 @@ def config_result(spec: LoopSpec, t: float, delay: int | None = None, w=None) ->
     return ConfigResult(t=float(t), q=tuple(float(v) for v in lp.q), lambda_min=lam, stable=pmax < 1.0,
                         max_pole_modulus=pmax, critical_pole_hz=hz, critical_pole_modulus=mod,
                         critical_damping=zeta, gain_margin_db=m.gain_margin_db,
+                        gain_reduction_margin_db=m.gain_reduction_margin_db,
                         phase_margin_deg=m.phase_margin_deg, delay_margin_samples=m.delay_margin_samples,
                         noise_gain=float(np.max(ng)), esds_sigma_rms=tuple(float(v) for v in sig))
 
@@ -82,8 +83,11 @@ def analyze_spec(spec: LoopSpec, *, delay: int | None = None, configs: int = 6,
     d = spec.delay if delay is None else int(delay)
     w = frequency_grid(spec.dt)
     res = [config_result(spec, t, d, w) for t in configurations(spec, configs)]
-    worst = max(res, key=lambda r: r.max_pole_modulus)
     frozen = all(r.stable for r in res)
+    # unstable somewhere: the largest pole; else the least-damped oscillation (the slow
+    # integrator poles, ~0.9999 everywhere, would pick an arbitrary configuration)
+    worst = (max(res, key=lambda r: r.max_pole_modulus) if not frozen
+             else max(res, key=lambda r: r.critical_pole_modulus))
     growth = 1.0 if frozen else pass_growth(spec, d)
     q_rms = spec.encoder_resolution / math.sqrt(12.0)
     ql = None
@@ -100,7 +104,7 @@ def analyze_spec(spec: LoopSpec, *, delay: int | None = None, configs: int = 6,
 
     return AnalysisResult(
         scenario=spec.name, delay=d, stable=bool(frozen or growth <= GROWTH_LIMIT), frozen_stable=frozen,
-        max_pole_modulus=worst.max_pole_modulus, gain_margin_db=worst_of("gain_margin_db", min),
+        max_pole_modulus=max(r.max_pole_modulus for r in res), gain_margin_db=worst_of("gain_margin_db", min),
         phase_margin_deg=worst_of("phase_margin_deg", min),
         delay_margin_samples=worst_of("delay_margin_samples", min), noise_gain=worst_of("noise_gain", max),
         critical_pole_hz=worst.critical_pole_hz, critical_pole_modulus=worst.critical_pole_modulus,

@@ -111,6 +111,15 @@ class SampledLoop:
     def n(self) -> int:
         return self.q.shape[0]
 
+    def loop_response(self, w: np.ndarray) -> np.ndarray:
+        """G(e^{jωT}) = z⁻ᵈ K P at the frequencies w [rad/s], (len(w), n, n): K and P each by
+        their eigen-decomposition, the delay as the factor e^{−jωTd} (its shift register is a
+        Jordan block, badly conditioned for a decomposition)."""
+        from .margins import freq_response
+        d = self.Dl.A.shape[0] // self.n
+        zd = np.exp(-1j * w * self.P.dt * d)[:, None, None]
+        return zd * (freq_response(self.K, w) @ freq_response(self.P, w))
+
     def h2(self, outputs: slice, inputs: slice) -> np.ndarray:
         """RMS of the chosen outputs per unit white noise on the chosen input ports."""
         A, B, C, D = (np.asarray(m, float) for m in (self.cl.A, self.cl.B, self.cl.C, self.cl.D))

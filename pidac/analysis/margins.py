@@ -5,8 +5,11 @@ closed loop is det(I + L) ≠ 0 on |z| ≥ 1. Its characteristic loci are the ei
 L(e^{jωT}) for ω in (0, π/T] (generalized Nyquist criterion, MacFarlane & Postlethwaite 1977).
 A common perturbation of every channel, k·I or e^{−jθ}·I, moves every locus alike, so:
 
-- gain margin: the factor k = −1/λ at each crossing of the negative real axis; reported is
-  the crossing nearest to k = 1 (k < 1: the gain must drop by k, the loop is unstable);
+- gain margin: the factor k = −1/λ at each crossing of the negative real axis. For a stable
+  closed loop: the smallest k > 1 (``gain_margin``, dB > 0) and the largest k < 1
+  (``gain_reduction_margin``, dB < 0: a loop with integrators is conditionally stable and
+  also loses stability when its gain drops); for an unstable one: the crossing nearest to
+  k = 1 (k < 1: the gain must drop by k);
 - phase margin: 180° + arg λ where |λ| = 1 (the smallest);
 - delay margin: min over those crossovers of PM / (ω_c T) samples (z⁻ᵈ adds −ωTd);
 - the point z = −1 (ω = π/T) is evaluated directly: there L is real, and a crossing that
@@ -31,6 +34,7 @@ class Margins:
     frequencies [rad/s] of the phase crossing and of the gain crossover that set them."""
     gain_margin: float
     gain_margin_db: float
+    gain_reduction_margin_db: float
     phase_margin_deg: float
     delay_margin_samples: float
     w_phase_crossing: float
@@ -52,19 +56,23 @@ def freq_response(sys, w: np.ndarray) -> np.ndarray:
     if np.linalg.cond(V) < 1e8:
         Bt, Ct = np.linalg.solve(V, B), C @ V
         return np.einsum("ik,wk,kj->wij", Ct, 1.0 / (z[:, None] - lam[None, :]), Bt) + D
-    eye = np.eye(A.shape[0])
-    return np.array([C @ np.linalg.solve(zi * eye - A, B) + D for zi in z])
+    M = z[:, None, None] * np.eye(A.shape[0]) - A
+    return C @ np.linalg.solve(M, np.broadcast_to(B, (len(w),) + B.shape)) + D
 
 
 def loci(L: np.ndarray) -> np.ndarray:
     """Eigenvalues of L(e^{jωT}) (len(w), n), ordered along ω by nearest continuation."""
     ev = np.linalg.eigvals(L)
-    from itertools import permutations
     n = ev.shape[1]
-    perms = [list(p) for p in permutations(range(n))] if n <= 4 else None
+    if n == 2:
+        a, b = ev[:, 0].tolist(), ev[:, 1].tolist()
+        for i in range(1, len(a)):
+            if abs(a[i] - a[i - 1]) + abs(b[i] - b[i - 1]) > abs(a[i] - b[i - 1]) + abs(b[i] - a[i - 1]):
+                a[i], b[i] = b[i], a[i]
+        return np.column_stack([a, b])
+    from itertools import permutations
+    perms = [list(p) for p in permutations(range(n))]
     for i in range(1, len(ev)):
-        if perms is None:
-            break
         best = min(perms, key=lambda p: np.sum(np.abs(ev[i, p] - ev[i - 1])))
         ev[i] = ev[i, best]
     return ev
@@ -88,8 +96,9 @@ def _crossings(w, lam):
     return ks, ws
 
 
-def loop_margins(L: np.ndarray, w: np.ndarray, dt: float) -> Margins:
-    """Margins from the loop's frequency response L (len(w), n, n) on the grid w (module doc)."""
+def loop_margins(L: np.ndarray, w: np.ndarray, dt: float, stable: bool = True) -> Margins:
+    """Margins from the loop's frequency response L (len(w), n, n) on the grid w (module doc);
+    ``stable``: whether the closed loop is (sets which gain crossing is reported)."""
     ev = loci(L)
     ks, wk, pms, wc = [], [], [], []
     for b in range(ev.shape[1]):
@@ -104,11 +113,17 @@ def loop_margins(L: np.ndarray, w: np.ndarray, dt: float) -> Margins:
             pms.append(math.degrees(math.pi + math.atan2(lc.imag, lc.real)) % 360.0)
             wc.append(w[i] + f * (w[i + 1] - w[i]))
     pms = [p - 360.0 if p > 180.0 else p for p in pms]
-    if ks:
-        i = int(np.argmin(np.abs(np.log(ks))))
-        gm, w_gm = ks[i], wk[i]
-    else:
+    ks_a = np.asarray(ks, float)
+    up, down = ks_a[ks_a > 1.0], ks_a[ks_a < 1.0]
+    gm_down = float(np.max(down)) if down.size else 0.0
+    if not ks:
         gm, w_gm = math.inf, math.nan
+    elif stable:
+        gm = float(np.min(up)) if up.size else math.inf
+        w_gm = wk[ks.index(gm)] if up.size else math.nan
+    else:
+        i = int(np.argmin(np.abs(np.log(ks_a))))
+        gm, w_gm = ks[i], wk[i]
     if pms:
         i = int(np.argmin(pms))
         pm, w_pm = pms[i], wc[i]
@@ -116,6 +131,7 @@ def loop_margins(L: np.ndarray, w: np.ndarray, dt: float) -> Margins:
     else:
         pm, w_pm, dm = math.inf, math.nan, math.inf
     return Margins(gain_margin=gm, gain_margin_db=20 * math.log10(gm) if math.isfinite(gm) else math.inf,
+                   gain_reduction_margin_db=20 * math.log10(gm_down) if gm_down > 0 else -math.inf,
                    phase_margin_deg=pm, delay_margin_samples=dm, w_phase_crossing=w_gm, w_gain_crossover=w_pm)
 
 

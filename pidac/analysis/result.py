@@ -34,6 +34,7 @@ class ConfigResult:
     critical_pole_modulus: float
     critical_damping: float
     gain_margin_db: float
+    gain_reduction_margin_db: float
     phase_margin_deg: float
     delay_margin_samples: float
     noise_gain: float

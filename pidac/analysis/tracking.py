@@ -24,7 +24,7 @@ from .access import LoopSpec
 from .loop import sampled_loop
 from .plant_lin import reference_point
 
-__all__ = ["predict_tracking"]
+__all__ = ["predict_tracking", "simulate_inputs", "after_change_spec"]
 
 
 def _inputs(spec: LoopSpec, N: int) -> np.ndarray:
@@ -52,9 +52,14 @@ def predict_tracking(spec: LoopSpec, t_conf: float = 0.0, after_spec: LoopSpec |
     """{"rms": (n,), "rms_after": (n,) or None, "max": (n,), "noise_rms": (n,), "diverged"} [rad].
 
     ``after_spec``: the plant after the payload change (default: ``spec`` itself)."""
-    n = spec.n
     t_end = spec.t_end if t_end is None else t_end
-    N = int(round(t_end / spec.dt))
+    return simulate_inputs(spec, _inputs(spec, int(round(t_end / spec.dt))), after_spec, t_conf)
+
+
+def simulate_inputs(spec: LoopSpec, U: np.ndarray, after_spec: LoopSpec | None = None,
+                    t_conf: float = 0.0) -> dict:
+    """:func:`predict_tracking` on precomputed input rows ``U`` (:func:`_inputs`)."""
+    n, N = spec.n, U.shape[0]
     lp = sampled_loop(spec, t_conf)
     A0, B0, C0 = (np.asarray(m, float) for m in (lp.cl.A, lp.cl.B, lp.cl.C))
     rows = slice(n, 2 * n)                    # δθ outputs
@@ -63,28 +68,29 @@ def predict_tracking(spec: LoopSpec, t_conf: float = 0.0, after_spec: LoopSpec |
     if after_spec is not None and spec.t_change is not None:
         la = sampled_loop(after_spec, t_conf)
         A1, B1 = np.asarray(la.cl.A, float), np.asarray(la.cl.B, float)
-    U = _inputs(spec, N)
     x = np.zeros(A0.shape[0])
-    x[n:2 * n] = -reference_point(spec, 0.0)[1]         # the arm starts at rest
-    npl = 2 * n
-    x[npl:npl + n] = 0.0                                  # ESDS 1 starts at θ_m(0) = 0
-    err = np.zeros((N, n))
-    k_change = N if spec.t_change is None else int(math.ceil(spec.t_change / spec.dt - 1e-9))
+    x[n:2 * n] = -reference_point(spec, 0.0)[1]         # the arm starts at rest; ESDS 1 at θ_m(0) = 0
+    k_change = N if spec.t_change is None else min(N, int(math.ceil(spec.t_change / spec.dt - 1e-9)))
     Cq = C0[rows]
+    BU0, BU1 = U[:k_change] @ B0.T, U[k_change:] @ B1.T
+    X = np.empty((N, A0.shape[0]))
     for k in range(N):
-        A, B = (A0, B0) if k < k_change else (A1, B1)
-        err[k] = -(Cq @ x)
-        x = A @ x + B @ U[k]
-        if not np.all(np.isfinite(x)) or np.max(np.abs(x[:n])) > 2 * math.pi:
+        X[k] = x
+        x = (A0 @ x + BU0[k]) if k < k_change else (A1 @ x + BU1[k - k_change])
+        if k % 250 == 0 and (not np.all(np.isfinite(x)) or np.max(np.abs(x[:n])) > 2 * math.pi):
             nan = np.full(n, np.nan)
             return {"rms": nan, "rms_after": nan, "max": nan, "noise_rms": noise, "diverged": True}
+    err = -(X @ Cq.T)
+    if not np.all(np.isfinite(err)) or np.max(np.abs(err)) > 2 * math.pi:
+        nan = np.full(n, np.nan)
+        return {"rms": nan, "rms_after": nan, "max": nan, "noise_rms": noise, "diverged": True}
 
     def tot(e):
         return np.sqrt(np.mean(e ** 2, axis=0) + noise ** 2)
 
     after = tot(err[k_change:]) if k_change < N else None
     return {"rms": tot(err), "rms_after": after, "max": np.max(np.abs(err), axis=0) + 3 * noise,
-            "noise_rms": noise, "diverged": False}
+            "noise_rms": noise, "diverged": False, "error": err}
 
 
 def after_change_spec(spec: LoopSpec, sc) -> LoopSpec | None:

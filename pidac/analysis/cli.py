@@ -1,0 +1,151 @@
+"""``pidac analyze`` and ``pidac tune``: the command-line layer over :mod:`pidac.analysis`.
+
+    pidac analyze SCENARIO [--delay D] [--json FILE] [--out DIR]
+    pidac tune SCENARIO --delay D --noise SIGMA [--gain-margin-db 6] [--phase-margin-deg 45]
+               [--max-torque-noise 0.1] [--maxiter N] --out tuned.toml
+
+Errors are one line (``pidac: error: ...``, exit 2, by :func:`pidac.cli.main`); outputs are
+written through a temporary file or folder and moved into place.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+__all__ = ["add_parser", "run", "COMMANDS"]
+
+COMMANDS = ("analyze", "tune")
+
+
+def _delay(s: str) -> int:
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--delay must be a whole number of samples, got {s!r}") from None
+    if not 0 <= v <= 50:
+        raise argparse.ArgumentTypeError(f"--delay must be in [0, 50] samples, got {s!r}")
+    return v
+
+
+def _nonneg(name):
+    def parse(s: str) -> float:
+        try:
+            v = float(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {s!r}") from None
+        if not (math.isfinite(v) and v >= 0):
+            raise argparse.ArgumentTypeError(f"{name} must be finite and >= 0, got {s!r}")
+        return v
+    return parse
+
+
+def add_parser(sub) -> None:
+    """Register ``analyze`` and ``tune`` on the ``pidac`` sub-command parser ``sub``."""
+    a = sub.add_parser("analyze", help="linearized sampled loop: poles, margins, noise gain, verdict")
+    a.add_argument("scenario", help="built-in scenario name or path to a TOML file")
+    a.add_argument("--delay", type=_delay, help="actuator delay [samples] (default: the scenario's faults.delay)")
+    a.add_argument("--json", metavar="FILE", help="write the result as JSON")
+    a.add_argument("--out", metavar="DIR", help="write bode.png, nyquist.png and analysis.json")
+    t = sub.add_parser("tune", help="choose gains, LPF and ESDS for the best predicted tracking under margins")
+    t.add_argument("scenario", help="built-in scenario name or path to a TOML file")
+    t.add_argument("--delay", type=_delay, required=True, help="actuator delay to tolerate [samples]")
+    t.add_argument("--noise", type=_nonneg("--noise"), required=True, help="sensor noise σ before the encoder [rad]")
+    t.add_argument("--gain-margin-db", type=_nonneg("--gain-margin-db"), default=6.0)
+    t.add_argument("--phase-margin-deg", type=_nonneg("--phase-margin-deg"), default=45.0)
+    t.add_argument("--max-torque-noise", type=_nonneg("--max-torque-noise"), default=0.1,
+                   help="bound on the RMS torque the noise causes [N m] (default 0.1)")
+    t.add_argument("--maxiter", type=int, default=20, help="generations of the search (default 20)")
+    t.add_argument("--out", required=True, metavar="FILE", help="tuned scenario TOML to write")
+
+
+def _fmt(v, unit="", nd=2) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float) and not math.isfinite(v):
+        return "inf" if v > 0 else ("-inf" if v < 0 else "nan")
+    return f"{v:.{nd}f}{unit}"
+
+
+def _analyze(a) -> int:
+    from pathlib import Path
+
+    from ..sim.output import atomic_dir, check_json_path, check_writable, to_json, write_json_atomic
+    from ..sim.scenario import load_scenario
+    from .analyze import analyze
+    jp = check_json_path(a.json)
+    if a.out:
+        check_writable(a.out)
+    sc = load_scenario(a.scenario)
+    r = analyze(sc, delay=a.delay)
+    w = r.worst
+    frozen = ("stable at every configuration" if r.frozen_stable else
+              f"unstable near θ = [{w.q[0]:.2f}, {w.q[1]:.2f}] rad, growth over the longest unstable stretch "
+              f"{_fmt(r.pass_growth, nd=3)} (limit {r.growth_limit:g})")
+    print(f"{sc.name}: {'STABLE' if r.stable else 'UNSTABLE'} with {r.delay} samples of delay (frozen-time: {frozen})")
+    print(f"  max pole modulus {r.max_pole_modulus:.4f}; critical pole {r.critical_pole_hz:.2f} Hz, "
+          f"|p| = {r.critical_pole_modulus:.4f} at θ = [{w.q[0]:.3f}, {w.q[1]:.3f}] rad")
+    print(f"  gain margin {_fmt(r.gain_margin_db, ' dB')}, phase margin {_fmt(r.phase_margin_deg, '°', 1)}, "
+          f"delay margin {_fmt(r.delay_margin_samples, ' samples')}")
+    print(f"  noise gain {_fmt(r.noise_gain, ' N m/rad', 0)} (torque RMS {_fmt(r.noise_gain * r.quantization_rms, ' N m', 3)} "
+          f"from the encoder's quantization); ESDS linear under it: {_fmt(r.esds_linear)}")
+    text = to_json(r.to_dict()) + "\n"
+    if jp is not None:
+        write_json_atomic(jp, text)
+    if a.out:
+        from .loop import sampled_loop
+        from .access import loop_spec
+        spec = loop_spec(sc, delay=a.delay)
+        with atomic_dir(a.out) as tmp:
+            from .plots import plot_loop
+            plot_loop(sampled_loop(spec, w.t, r.delay), tmp, f"{sc.name}, delay {r.delay}, θ = "
+                      f"[{w.q[0]:.2f}, {w.q[1]:.2f}]", w.stable)
+            (tmp / "analysis.json").write_text(text)
+        print(f"wrote bode.png, nyquist.png, analysis.json to {Path(a.out)}")
+    return 0
+
+
+def _tune(a) -> int:
+    from pathlib import Path
+
+    from ..sim.output import OutputError, write_json_atomic
+    from ..sim.scenario import load_scenario, parse_scenario
+    from .tune import Constraints, tune
+    try:
+        import tomli_w
+    except ImportError:
+        raise ImportError("pidac tune needs tomli-w: pip install 'pidac[analysis]'") from None
+    out = Path(a.out)
+    if out.is_dir() or not out.parent.is_dir():
+        raise OutputError(f"--out {out}: not a file in an existing folder")
+    if a.maxiter < 1:
+        raise ValueError(f"--maxiter must be >= 1, got {a.maxiter}")
+    sc = load_scenario(a.scenario)
+    cons = Constraints(delay=a.delay, noise=a.noise, gain_margin_db=a.gain_margin_db,
+                       phase_margin_deg=a.phase_margin_deg, max_torque_noise=a.max_torque_noise)
+
+    def progress(method, k, log):
+        print(f"  [{method}] {k} designs evaluated", file=sys.stderr, flush=True)
+
+    r = tune(sc, cons, maxiter=a.maxiter, progress=progress)
+    e = r.evaluation
+    name = out.stem
+    desc = (f"{sc.name} tuned by pidac tune (delay {a.delay}, noise {a.noise:g} rad, GM {a.gain_margin_db:g} dB, "
+            f"PM {a.phase_margin_deg:g}°): predicted RMS after the change {e.rms_after * 1e3:.2f} mrad"
+            + ("" if e.feasible else "; NO design met every constraint: least violation"))
+    data = r.scenario_dict(sc, name, desc)
+    parse_scenario(data, source=str(out))          # what is written is a valid scenario
+    write_json_atomic(out, tomli_w.dumps(data))
+    print(f"{'feasible' if e.feasible else 'INFEASIBLE (least violation)'}: predicted RMS after the change "
+          f"{', '.join(f'{v * 1e3:.2f}' for v in e.rms_after_joints)} mrad; GM {_fmt(e.gain_margin_db, ' dB')}, "
+          f"PM {_fmt(e.phase_margin_deg, '°', 1)}, delay margin {_fmt(e.delay_margin_samples)} samples with "
+          f"{a.delay} in the loop; torque noise {_fmt(e.torque_noise, ' N m', 3)}")
+    print(f"wrote {out}")
+    return 0 if e.feasible else 1
+
+
+def run(a) -> int:
+    """Run the parsed ``analyze`` or ``tune`` command (BLAS on one thread: small matrices)."""
+    from ..sim.batch import blas_threads_limited
+    with blas_threads_limited(1):
+        return _analyze(a) if a.cmd == "analyze" else _tune(a)
