@@ -123,6 +123,8 @@ def analyze(scenario, *, delay: int | None = None, payload: float | None = None,
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if delay is not None and not (isinstance(delay, int) and 0 <= delay <= 50):
         raise ValueError(f"delay must be a whole number of samples in [0, 50], got {delay!r}")
-    return analyze_spec(loop_spec(sc, payload=payload, delay=delay), delay=delay, configs=configs,
-                        quasi_linear=quasi_linear)
+    from ..sim.batch import blas_threads_limited
+    with blas_threads_limited(1):           # small matrices: BLAS threads only cost time here
+        return analyze_spec(loop_spec(sc, payload=payload, delay=delay), delay=delay, configs=configs,
+                            quasi_linear=quasi_linear)
 

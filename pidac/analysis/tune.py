@@ -206,6 +206,13 @@ def tune(sc, cons: Constraints = Constraints(), *, maxiter: int = 20, popsize: i
     returns the feasible design of lowest predicted RMS found, or, if none is feasible, the one
     of smallest violation (``evaluation.feasible = False``)."""
     from scipy.optimize import differential_evolution
+
+    from ..sim.batch import blas_threads_limited
+    with blas_threads_limited(1):
+        return _tune(sc, cons, maxiter, popsize, methods, seed, progress, differential_evolution)
+
+
+def _tune(sc, cons, maxiter, popsize, methods, seed, progress, differential_evolution) -> TuneResult:
     prob = Problem(sc, cons)
     own = design_of(prob.base)
     n = prob.base.n

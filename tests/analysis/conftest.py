@@ -1,0 +1,7 @@
+"""Make ``tests/`` importable (the naive twins live in ``tests/reference``)."""
+import sys
+from pathlib import Path
+
+_TESTS = str(Path(__file__).resolve().parents[1])
+if _TESTS not in sys.path:
+    sys.path.insert(0, _TESTS)
