@@ -55,7 +55,14 @@ def add_parser(sub) -> None:
     t.add_argument("--phase-margin-deg", type=_nonneg("--phase-margin-deg"), default=45.0)
     t.add_argument("--max-torque-noise", type=_nonneg("--max-torque-noise"), default=0.1,
                    help="bound on the RMS torque the noise causes [N m] (default 0.1)")
+    t.add_argument("--spike", type=_nonneg("--spike"), default=0.0,
+                   help="reading spike [rad] each ESDS must take without leaving its linear region")
+    t.add_argument("--reference-rms", metavar="R1,R2", help="minimize max_j RMS_j / R_j [mrad] (default: "
+                   "the RMS over the joints)")
     t.add_argument("--maxiter", type=int, default=20, help="generations of the search (default 20)")
+    t.add_argument("--popsize", type=int, default=8, help="population per parameter (default 8)")
+    t.add_argument("--methods", default="euler,semi-implicit", help="ESDS discretizations to search "
+                   "(comma-separated; default euler,semi-implicit)")
     t.add_argument("--out", required=True, metavar="FILE", help="tuned scenario TOML to write")
 
 
@@ -118,20 +125,32 @@ def _tune(a) -> int:
     out = Path(a.out)
     if out.is_dir() or not out.parent.is_dir():
         raise OutputError(f"--out {out}: not a file in an existing folder")
-    if a.maxiter < 1:
-        raise ValueError(f"--maxiter must be >= 1, got {a.maxiter}")
+    if a.maxiter < 1 or a.popsize < 1:
+        raise ValueError(f"--maxiter and --popsize must be >= 1, got {a.maxiter}, {a.popsize}")
+    methods = tuple(a.methods.split(","))
+    from ..blocks.esds import ESDS_METHODS
+    if not methods or any(m not in ESDS_METHODS for m in methods):
+        raise ValueError(f"--methods must name ESDS discretizations from {sorted(ESDS_METHODS)}, got {a.methods!r}")
+    ref = None
+    if a.reference_rms:
+        try:
+            ref = tuple(float(v) * 1e-3 for v in a.reference_rms.split(","))
+        except ValueError:
+            raise ValueError(f"--reference-rms must be numbers in mrad separated by commas, got {a.reference_rms!r}") from None
     sc = load_scenario(a.scenario)
     cons = Constraints(delay=a.delay, noise=a.noise, gain_margin_db=a.gain_margin_db,
-                       phase_margin_deg=a.phase_margin_deg, max_torque_noise=a.max_torque_noise)
+                       phase_margin_deg=a.phase_margin_deg, max_torque_noise=a.max_torque_noise,
+                       spike=a.spike, reference_rms=ref)
 
     def progress(method, k, log):
         print(f"  [{method}] {k} designs evaluated", file=sys.stderr, flush=True)
 
-    r = tune(sc, cons, maxiter=a.maxiter, progress=progress)
+    r = tune(sc, cons, maxiter=a.maxiter, popsize=a.popsize, methods=methods, progress=progress)
     e = r.evaluation
     name = out.stem
     desc = (f"{sc.name} tuned by pidac tune (delay {a.delay}, noise {a.noise:g} rad, GM {a.gain_margin_db:g} dB, "
-            f"PM {a.phase_margin_deg:g}°): predicted RMS after the change {e.rms_after * 1e3:.2f} mrad"
+            f"PM {a.phase_margin_deg:g}°, torque noise {a.max_torque_noise:g} N m, spike {a.spike:g} rad): "
+            f"predicted RMS after the change {'/'.join(f'{v * 1e3:.2f}' for v in e.rms_after_joints)} mrad"
             + ("" if e.feasible else "; NO design met every constraint: least violation"))
     data = r.scenario_dict(sc, name, desc)
     parse_scenario(data, source=str(out))          # what is written is a valid scenario

@@ -12,7 +12,12 @@ Constraints, each checked on the loops frozen at θ_d = 0 (smallest λ_min(M)) a
 - stable without the delay;
 - torque noise: noise gain × sqrt(σ² + q²/12) ≤ ``max_torque_noise`` (N m RMS, worst joint) for
   sensor noise σ = ``noise`` before the encoder of step q;
-- each ESDS stays linear under that noise: φ = σ_RMS / ``linear_fraction`` (:mod:`.design`).
+- each ESDS stays linear under that noise and under a reading spike of ``spike`` rad:
+  φ = max(σ_RMS / ``linear_fraction``, peak |σ| of the loop's response to the spike)
+  (:mod:`.design`; a saturated ESDS is what the linear loop does not describe).
+
+Objective ``"norm"``: sqrt of the mean square over joints; ``"relative"``: max_j RMS_j / ref_j
+for reference RMS values ``reference_rms`` [rad] (e.g. a design to improve on).
 
 Search: Nelder-Mead (scipy) on the log parameters with a penalty for violated constraints,
 from the scenario's design and from a low-gain start, for each ESDS discretization (Euler,
@@ -45,11 +50,15 @@ class Constraints:
     phase_margin_deg: float = 45.0
     max_torque_noise: float = 0.1
     linear_fraction: float = 1.0 / 3.0
+    spike: float = 0.0
+    reference_rms: tuple | None = None
 
     def __post_init__(self):
         if not (isinstance(self.delay, int) and 0 <= self.delay <= 50):
             raise ValueError(f"--delay must be a whole number of samples in [0, 50], got {self.delay!r}")
-        for k in ("noise", "gain_margin_db", "phase_margin_deg", "max_torque_noise", "linear_fraction"):
+        if self.reference_rms is not None and not all(math.isfinite(v) and v > 0 for v in self.reference_rms):
+            raise ValueError(f"reference_rms must be numbers > 0 [rad], got {self.reference_rms!r}")
+        for k in ("noise", "gain_margin_db", "phase_margin_deg", "max_torque_noise", "linear_fraction", "spike"):
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{k} must be a finite number >= 0, got {v!r}")
@@ -59,7 +68,9 @@ class Constraints:
 
 @dataclass(frozen=True)
 class Evaluation:
-    """One design's predicted numbers (worst over the checked loops) and constraint violation."""
+    """One design's predicted numbers (worst over the checked loops) and constraint violation;
+    ``rms_after`` is the objective (norm [rad] or relative, :class:`Constraints`), the RMS per
+    joint is ``rms_after_joints`` [rad]."""
     feasible: bool
     violation: float
     rms_after: float
@@ -103,6 +114,9 @@ class Problem:
             return None
         phi0 = np.concatenate([spec.esds1.phi, spec.esds2.phi]) if spec.kind == "pidac" else np.asarray(spec.esds1.phi)
         sig = r * phi0
+        if self.cons.spike > 0:
+            sig = np.maximum(sig * 1.0, _impulse_peak(lp, sigma_rows(spec), n) * phi0 * self.cons.spike
+                             * self.cons.linear_fraction)
         p1 = float(np.max(sig[:n])) / self.cons.linear_fraction
         p2 = float(np.max(sig[n:])) / self.cons.linear_fraction if spec.kind == "pidac" else spec.esds2.phi[0]
         return (max(p1, 1e-9), max(p2, 1e-9))
@@ -141,7 +155,8 @@ class Problem:
             viol += max(0.0, 1.0 - dm)
         viol += max(0.0, tn / c.max_torque_noise - 1.0) if c.max_torque_noise > 0 else 0.0
         rms = self._tracking(d) if viol < 10.0 else np.full(n, math.inf)
-        tot = float(np.sqrt(np.mean(rms ** 2)))
+        ref = self.cons.reference_rms
+        tot = float(np.max(rms / np.asarray(ref, float))) if ref is not None else float(np.sqrt(np.mean(rms ** 2)))
         return Evaluation(feasible=viol <= 1e-9 and math.isfinite(tot), violation=viol, rms_after=tot,
                           rms_after_joints=tuple(map(float, rms)), gain_margin_db=gm, phase_margin_deg=pm,
                           delay_margin_samples=dm, torque_noise=tn, max_pole_modulus=pmax, phi=phi)
@@ -153,6 +168,19 @@ class Problem:
         out = simulate_inputs(spec, self.U, after)
         r = out["rms_after"] if out["rms_after"] is not None else out["rms"]
         return np.asarray(r, float)
+
+
+def _impulse_peak(lp, rows: slice, n: int, samples: int = 60) -> np.ndarray:
+    """Largest |output| over the first ``samples`` of the closed loop's response to a unit
+    one-sample reading spike on each joint (worst joint per output row)."""
+    A, B, C, D = (np.asarray(m, float) for m in (lp.cl.A, lp.cl.B, lp.cl.C, lp.cl.D))
+    B, C, D = B[:, :n], C[rows], D[rows, :n]
+    peak = np.max(np.abs(D), axis=1)
+    x = B.copy()
+    for _ in range(samples):
+        peak = np.maximum(peak, np.max(np.abs(C @ x), axis=1))
+        x = A @ x
+    return peak
 
 
 def evaluate(sc, d: Design, cons: Constraints = Constraints()) -> Evaluation:
