@@ -91,3 +91,28 @@ def freeze_check(spec: LoopSpec, t0: float = 5.0, duration: float = 0.1, factor:
     mf = np.max(np.abs(e), axis=0) if np.all(np.isfinite(e)) else np.full(spec.n, math.inf)
     return {"max_error": mx, "max_error_frozen": mf, "bound": factor * mx,
             "kept": bool(np.all(mf <= factor * mx)), "thaw_jump": np.abs(fr["thaw_jump"])}
+
+
+def freeze_family(sc, factors=(0.25, 0.5, 1.0, 2.0, 4.0), t0: float = 5.0, duration: float = 0.1) -> list[dict]:
+    """The frozen-encoder check along a family of designs: Kp, Ki, Kd and the LPF cut-off of
+    ``sc`` scaled by each factor c (Kp, Kd by c, Ki by c², cut-off by c: the loop's frequency
+    scale). Per design: predicted RMS after the change, max error without and with the freeze,
+    the bound, the thaw jump [rad], and whether the loop is stable at all."""
+    from .access import loop_spec
+    from .analyze import analyze_spec
+    from .tracking import after_change_spec, predict_tracking
+    out = []
+    c0 = sc.controller
+    for c in factors:
+        keys = {"kp": [v * c for v in c0.kp], "ki": [v * c * c for v in c0.ki], "kd": [v * c for v in c0.kd],
+                "lpf_cutoff_hz": min(c0.lpf_cutoff_hz * c, 0.45 / sc.simulation.dt)}
+        s = sc.with_(controller=keys)
+        spec = loop_spec(s)
+        a = analyze_spec(spec, configs=2, quasi_linear=False)
+        row = {"factor": c, "stable": a.stable}
+        if a.frozen_stable:
+            tr = predict_tracking(spec, 0.0, after_change_spec(spec, s))
+            fz = freeze_check(spec, t0, duration)
+            row.update(rms_after=tr["rms_after"], **fz)
+        out.append(row)
+    return out

@@ -202,7 +202,16 @@ class TuneResult:
         data = sc.model_dump(mode="json")
         data["name"], data["description"], data["variant"] = name, description, "custom"
         data["controller"].update(self.design.controller_keys())
-        return data
+        return _drop_none(data)
+
+
+def _drop_none(v):
+    """TOML has no null: a key whose value is None (an optional left at its default) is left out."""
+    if isinstance(v, dict):
+        return {k: _drop_none(x) for k, x in v.items() if x is not None}
+    if isinstance(v, list):
+        return [_drop_none(x) for x in v]
+    return v
 
 
 # search box of the log parameters: kp, ki, kd per joint, cut-off, K1, S1, K2, S2

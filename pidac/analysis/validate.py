@@ -104,9 +104,13 @@ def limit_cycle_prediction(scale: float = 1.1) -> dict:
     from .loop import sampled_loop
     sc = load_scenario("fig7-pidac-vertical").with_(controller={"mass_matrix": "scaled-true", "mass_scale": scale})
     spec = loop_spec(sc)
-    lin = critical_pole(sampled_loop(spec, 0.0).poles, spec.dt)
+
+    def below_40(p):                       # the DAC loop's pair, not the 74 Hz velocity-loop pair
+        p = np.asarray(p)
+        return p[np.abs(np.angle(p)) / (2 * math.pi * spec.dt) < 40.0]
+    lin = critical_pole(below_40(sampled_loop(spec, 0.0).poles), spec.dt)
     g1, g2, r, lp = random_input_gains(spec, 0.0, spec.encoder_resolution / math.sqrt(12.0))
-    ql = critical_pole(lp.poles, spec.dt)
+    ql = critical_pole(below_40(lp.poles), spec.dt)
     scan = []
     for g in np.geomspace(1.0, 0.03, 36):
         p = sampled_loop(scaled_esds(spec, g1, np.full(spec.n, g)), 0.0).poles

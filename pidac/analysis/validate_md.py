@@ -53,14 +53,19 @@ def markdown(rows, limits, lc, meas) -> dict:
         md += ["Disagreements:", ""] + [f"- {r['row']}: predicted {'stable' if r['predicted_stable'] else 'diverges'}, "
                                         f"simulated {'stable' if r['simulated_stable'] else 'diverged'} "
                                         f"(max |p| {r['max_pole_modulus']:.4f}, G {_g(r['pass_growth'])})." for r in bad] + [""]
-    if frozen_bad:
+    moving = [r for r in frozen_bad if r["max_pole_modulus"] > 1.0 + 1e-6]
+    marginal = [r for r in frozen_bad if r["max_pole_modulus"] <= 1.0 + 1e-6]
+    if moving:
         md += ["Where the frozen-time verdict alone is wrong, the effect it misses is the motion: "
-               + "; ".join(f"{r['row']}: max |p| {r['max_pole_modulus']:.4f} at θ2 = 0 but G = {_g(r['pass_growth'])} "
-                           f"over the unstable stretch" for r in frozen_bad)
-               + ". The loop is unstable only near θ2 = 0 (smallest λ_min) and the reference crosses it at "
-                 "0.88 rad/s; rows with poles exactly at 1 (an integrator of a derivative in the 'prefilter' and "
-                 "'dac' memories with M̂ ≈ 0) are marginal: they do not diverge, and their simulated error is "
-                 "0.6-1.5 rad RMS, i.e. no tracking.", ""]
+               + "; ".join(f"{r['row']}: max |p| {r['max_pole_modulus']:.4f} at θ2 = 0, growth G = "
+                           f"{_g(r['pass_growth'])} over the unstable stretch" for r in moving)
+               + ". These loops are unstable only near θ2 = 0 (smallest λ_min(M)), which the reference "
+                 "crosses at 0.88 rad/s, so the growth stays small; the rows that diverge grow by G > 100.", ""]
+    if marginal:
+        md += ["Marginal rows (a pole at z = 1 up to rounding: the 'prefilter' and 'dac' memories integrate a "
+               "derivative, and with M̂ ≈ 0 nothing closes that integrator): "
+               + ", ".join(r["row"] for r in marginal) + ". They do not diverge, and do not track either: the "
+                 "report measures 0.6-1.5 rad RMS for them.", ""]
     md += _cycle_md(lc, meas)
     return {"markdown": "\n".join(md), "rows": rows, "agreement": n_ok / len(rows), "far_rows_agree": far_ok,
             "limits": {f"{b}:{v}": x for (b, v), x in limits.items()}, "limit_cycle": lc, "measured": meas}
@@ -68,6 +73,9 @@ def markdown(rows, limits, lc, meas) -> dict:
 
 def _cycle_md(lc, meas) -> list[str]:
     out = ["### The limit cycle at M̂ ≥ 1.1 M", "",
+           "Pole pairs of fig7 (working) with M̂ = s·M at θ = 0, least damped below 40 Hz (the DAC loop; "
+           "the 74 Hz velocity-loop pair is left out), and the spectral peak of the simulated joint-1 error "
+           "after the change (`pidac-mhat-scaled`, seeds 0..2, start perturbed by 1e-6 rad).", "",
            "| M̂ = s·M | linear: least-damped pair | quasi-linear (ESDS under quantization) | sine describing "
            "function of ESDS 2: crossing | simulated peaks (seeds), joint-1 error RMS |", "|---|---|---|---|---|"]
     for s, p in lc.items():
@@ -85,7 +93,8 @@ def _cycle_md(lc, meas) -> list[str]:
             "Its random-input describing function moves the DAC loop's pair down to the quasi-linear "
             "frequency (the spectral peak of runs that settle in normal tracking sits there); a large "
             "oscillation lowers stage 2's gain further, and the sinusoidal describing function puts the "
-            "pair on the unit circle at the crossing frequency. What remains between that and the "
+            "pair on the unit circle at the crossing frequency (ζ < 0 in the quasi-linear column: the pair "
+            "already grows there). What remains between that and the "
             "measured 5.4-5.9 Hz is what a one-harmonic, one-nonlinearity describing function leaves out "
             "(both ESDS stages and the quantizer at once).", ""]
     return out
