@@ -65,3 +65,12 @@ def test_json_keys_and_finite_margins_of_a_stable_loop():
     keys = ["stable", "max_pole_modulus", "gain_margin_db", "phase_margin_deg", "delay_margin_samples", "noise_gain"]
     assert list(d)[:6] == keys
     assert d["stable"] is True and all(isinstance(d[k], float) and math.isfinite(d[k]) for k in keys[1:])
+
+
+def test_fault_check_reproduces_the_fault_table_verdicts_of_the_working_pidac():
+    """The fault table (report) has fig7-pidac-vertical diverge under delay-1 and keep the bound
+    under jitter-20 %; the tuned-design checker must say the same on a short run."""
+    from pidac.analysis.tuned_check import fault_check
+    rows = {r["fault"]: r for r in fault_check(pidac.load_scenario("fig7-pidac-vertical"), seeds=1, t_end=3.0)["rows"]}
+    assert rows["delay-1"]["diverged"] == 1 and not rows["delay-1"]["kept"]
+    assert rows["jitter-20%"]["kept"] and rows["none"]["kept"]
