@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["LoopSpec", "loop_spec", "ESDSStage"]
+__all__ = ["ESDSStage", "LoopSpec", "loop_spec"]
 
 
 @dataclass(frozen=True)

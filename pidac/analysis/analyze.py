@@ -26,7 +26,7 @@ from .margins import frequency_grid, loop_margins
 from .plant_lin import configurations
 from .result import AnalysisResult, ConfigResult
 
-__all__ = ["analyze", "analyze_spec", "critical_pole", "config_result", "pass_growth", "GROWTH_LIMIT"]
+__all__ = ["GROWTH_LIMIT", "analyze", "analyze_spec", "config_result", "critical_pole", "pass_growth"]
 
 GROWTH_LIMIT = 10.0
 

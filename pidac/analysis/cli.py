@@ -13,7 +13,7 @@ import argparse
 import math
 import sys
 
-__all__ = ["add_parser", "run", "COMMANDS"]
+__all__ = ["COMMANDS", "add_parser", "run"]
 
 COMMANDS = ("analyze", "tune")
 
@@ -77,7 +77,13 @@ def _fmt(v, unit="", nd=2) -> str:
 def _analyze(a) -> int:
     from pathlib import Path
 
-    from ..sim.output import atomic_dir, check_json_path, check_writable, to_json, write_json_atomic
+    from ..sim.output import (
+        atomic_dir,
+        check_json_path,
+        check_writable,
+        to_json,
+        write_json_atomic,
+    )
     from ..sim.scenario import load_scenario
     from .analyze import analyze
     jp = check_json_path(a.json)
@@ -100,8 +106,8 @@ def _analyze(a) -> int:
     if jp is not None:
         write_json_atomic(jp, text)
     if a.out:
-        from .loop import sampled_loop
         from .access import loop_spec
+        from .loop import sampled_loop
         spec = loop_spec(sc, delay=a.delay)
         with atomic_dir(a.out) as tmp:
             from .plots import plot_loop

@@ -33,7 +33,7 @@ from ..blocks.filters import LowPassParams
 from .access import LoopSpec
 from .esds_lin import stage_matrices
 
-__all__ = ["controller_matrices", "ControllerLTI"]
+__all__ = ["ControllerLTI", "controller_matrices"]
 
 
 class ControllerLTI:

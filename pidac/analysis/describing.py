@@ -22,7 +22,7 @@ from scipy.special import erf
 from .access import LoopSpec
 from .loop import sampled_loop
 
-__all__ = ["scaled_esds", "random_input_gains", "sine_input_gain", "sigma_rows"]
+__all__ = ["random_input_gains", "scaled_esds", "sigma_rows", "sine_input_gain"]
 
 
 def scaled_esds(spec: LoopSpec, g1, g2) -> LoopSpec:

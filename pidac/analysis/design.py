@@ -38,7 +38,7 @@ class Design:
 
     def controller_keys(self) -> dict:
         """The [controller] keys of a scenario (Table 2 subscripts read as stages)."""
-        r = lambda v: [float(f"{x:.6g}") for x in v]     # noqa: E731
+        r = lambda v: [float(f"{x:.6g}") for x in v]
         return {"kp": r(self.kp), "ki": r(self.ki), "kd": r(self.kd),
                 "lpf_cutoff_hz": float(f"{self.lpf_cutoff_hz:.6g}"), "esds": "stage",
                 "esds_ur2": r(self.esds_ur2), "esds_s": r(self.esds_s), "esds_phi": r(self.esds_phi),

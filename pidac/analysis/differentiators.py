@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["candidates", "measure", "differentiator_section"]
+__all__ = ["candidates", "differentiator_section", "measure"]
 
 T = 2e-3
 RES = 2 * math.pi / 4000
@@ -44,7 +44,10 @@ def _matched(build, lo, hi, target_deg, dt):
 def candidates(dt: float = T, res: float = RES) -> dict:
     """name → factory of a fresh 1-channel block with ``reset(y0)`` and ``step(y) -> (v, a)``;
     the linear blocks' parameter matched to the ESDS's phase at 5 Hz (module docstring)."""
-    from ..blocks.backward_difference import BackwardDifference, BackwardDifferenceParams
+    from ..blocks.backward_difference import (
+        BackwardDifference,
+        BackwardDifferenceParams,
+    )
     from ..blocks.esds import CascadeESDS, ESDSParams
     from ..blocks.kalman import KalmanCA, KalmanParams
     from ..blocks.levant import Levant, LevantParams

@@ -21,7 +21,7 @@ import numpy as np
 
 from .access import ESDSStage
 
-__all__ = ["esds_substep", "esds_sample", "stage_matrices", "esds_frequency_response"]
+__all__ = ["esds_frequency_response", "esds_sample", "esds_substep", "stage_matrices"]
 
 
 def esds_substep(K: float, S: float, h: float, method: str) -> tuple[np.ndarray, np.ndarray]:

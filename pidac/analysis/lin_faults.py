@@ -25,7 +25,7 @@ from .controller_lin import controller_matrices
 from .plant_lin import discrete_plant, reference_point
 from .tracking import _inputs
 
-__all__ = ["simulate_faults", "freeze_check"]
+__all__ = ["freeze_check", "simulate_faults"]
 
 
 def simulate_faults(spec: LoopSpec, U: np.ndarray, *, freeze: tuple | None = None, drop=None, spikes=None,

@@ -27,7 +27,7 @@ from .access import LoopSpec
 from .controller_lin import ControllerLTI, controller_matrices
 from .plant_lin import discrete_plant, reference_point
 
-__all__ = ["SampledLoop", "sampled_loop", "h2_rows", "delay_ss", "closed_loop_ss", "PORTS"]
+__all__ = ["PORTS", "SampledLoop", "closed_loop_ss", "delay_ss", "h2_rows", "sampled_loop"]
 
 PORTS = ("n", "theta_d", "dtheta_d", "a_ff", "w")
 

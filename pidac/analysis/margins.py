@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Margins", "loci", "loop_margins", "frequency_grid", "velocity_loop_gain_margin"]
+__all__ = ["Margins", "frequency_grid", "loci", "loop_margins", "velocity_loop_gain_margin"]
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ import numpy as np
 
 from .access import LoopSpec
 
-__all__ = ["reference_point", "configurations", "linearize", "discrete_plant"]
+__all__ = ["configurations", "discrete_plant", "linearize", "reference_point"]
 
 
 def reference_point(spec: LoopSpec, t: float):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-__all__ = ["ConfigResult", "AnalysisResult", "JSON_KEYS"]
+__all__ = ["JSON_KEYS", "AnalysisResult", "ConfigResult"]
 
 JSON_KEYS = ("stable", "max_pole_modulus", "gain_margin_db", "phase_margin_deg", "delay_margin_samples",
              "noise_gain")

@@ -24,7 +24,7 @@ from .access import LoopSpec
 from .loop import sampled_loop
 from .plant_lin import reference_point
 
-__all__ = ["predict_tracking", "simulate_inputs", "after_change_spec"]
+__all__ = ["after_change_spec", "predict_tracking", "simulate_inputs"]
 
 
 def _inputs(spec: LoopSpec, N: int) -> np.ndarray:

@@ -32,13 +32,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .access import LoopSpec, loop_spec
-from .design import Design, apply_design, design_of, from_vector, vector
 from .describing import sigma_rows
+from .design import Design, apply_design, design_of, from_vector, vector
 from .loop import sampled_loop
 from .margins import frequency_grid, loop_margins
 from .tracking import _inputs
 
-__all__ = ["Constraints", "TuneResult", "tune", "evaluate", "Problem"]
+__all__ = ["Constraints", "Problem", "TuneResult", "evaluate", "tune"]
 
 
 @dataclass(frozen=True)

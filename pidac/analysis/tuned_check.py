@@ -56,6 +56,27 @@ def _predictions(sc) -> dict:
             "frozen-0.1s": fz}
 
 
+_KEYS = ("kp", "ki", "kd", "lpf_cutoff_hz", "esds_ur2", "esds_s", "esds_phi", "esds_method")
+
+
+def _params_table(sc, name) -> list[str]:
+    """The tuned controller keys beside the printed scenario's (the paper's Table 2)."""
+    from ..sim.scenario import load_scenario
+    printed = sc.name.replace("-tuned", "-printed")
+    try:
+        base = load_scenario(printed)
+    except ValueError:
+        return []
+    rows = [f"| `{k}` | {_v(getattr(base.controller, k))} | {_v(getattr(sc.controller, k))} |" for k in _KEYS]
+    return [f"| key | `{printed}` (Table 2) | tuned |", "|---|---|---|", *rows]
+
+
+def _v(x) -> str:
+    if isinstance(x, (tuple, list)):
+        return ", ".join(f"{v:.4g}" for v in x)
+    return f"{x:.4g}" if isinstance(x, float) else str(x)
+
+
 def _mrad(v) -> str:
     return "/".join("—" if not math.isfinite(x) else f"{x * 1e3:.1f}" for x in v)
 
@@ -81,7 +102,7 @@ def tuned_section(names, baseline: str = "fig7-pidac-vertical", seeds: int = 5) 
         ratio = [a / b for a, b in zip(none["rms_after_worst"], base)] if none["rms_after_worst"] else [math.nan] * 2
         kept = [r["fault"] for r in chk["rows"] if r["kept"] and r["fault"] != "none"]
         lost = [r["fault"] for r in chk["rows"] if not r["kept"]]
-        md += [f"### `{sc.name}`", "", f"RMS after the change without faults, worst of {seeds} seeds: "
+        md += [f"### `{sc.name}`", "", *_params_table(sc, name), "", f"RMS after the change without faults, worst of {seeds} seeds: "
                f"{_mrad(none['rms_after_worst'] or [math.nan] * 2)} mrad = {ratio[0]:.2f}x / {ratio[1]:.2f}x "
                f"the baseline (target ≤ 1.5x: {'met' if max(ratio) <= 1.5 else 'not met'}).", "",
                "| fault | runs diverged | worst max e1/e2 | bound | kept | predicted |", "|---|---|---|---|---|---|"]

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-__all__ = ["validation_rows", "predicted_limit", "limit_cycle_prediction", "validation_section"]
+__all__ = ["limit_cycle_prediction", "predicted_limit", "validation_rows", "validation_section"]
 
 
 def _sweep(load):

@@ -26,7 +26,7 @@ import numpy as np
 
 from .._jit import njit
 
-__all__ = ["BackwardDifferenceParams", "BackwardDifference", "bd_step", "bd_reset"]
+__all__ = ["BackwardDifference", "BackwardDifferenceParams", "bd_reset", "bd_step"]
 
 
 @njit

@@ -26,7 +26,7 @@ import numpy as np
 
 from .._jit import njit
 
-__all__ = ["KalmanParams", "KalmanCA", "kalman_step", "kalman_reset"]
+__all__ = ["KalmanCA", "KalmanParams", "kalman_reset", "kalman_step"]
 
 
 @njit

@@ -39,7 +39,7 @@ import numpy as np
 
 from .._jit import njit
 
-__all__ = ["LevantParams", "Levant", "levant_step", "levant_reset", "LAMBDAS", "LEVANT_METHODS"]
+__all__ = ["LAMBDAS", "LEVANT_METHODS", "Levant", "LevantParams", "levant_reset", "levant_step"]
 
 LEVANT_METHODS = {"explicit": 0, "implicit": 1}
 

@@ -14,7 +14,7 @@ T = 2e-3
 
 
 def test_sine_fit_equals_the_exact_esds_response():
-    make = lambda: CascadeESDS(ESDSParams(1500.0, 160.0, 2.0, T), ESDSParams(1500.0, 150.0, 20.0, T), n=1)  # noqa: E731
+    make = lambda: CascadeESDS(ESDSParams(1500.0, 160.0, 2.0, T), ESDSParams(1500.0, 150.0, 20.0, T), n=1)
     for f in (1.0, 5.0, 20.0):
         w = 2 * math.pi * f
         exact = esds_frequency_response(1500.0, 160.0, 2.0, T, [f])[0] / (1j * w)

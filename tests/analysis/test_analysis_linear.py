@@ -7,6 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
+from reference.naive import esds_linear_matrices
 
 import pidac
 from pidac.analysis.access import loop_spec
@@ -15,7 +16,6 @@ from pidac.analysis.esds_lin import esds_sample, stage_matrices
 from pidac.analysis.loop import sampled_loop
 from pidac.analysis.plant_lin import discrete_plant, reference_point
 from pidac.blocks.esds import ESDSParams, esds_step
-from reference.naive import esds_linear_matrices
 
 warnings.filterwarnings("ignore", category=RuntimeWarning)
 T = 2e-3

@@ -11,8 +11,12 @@ import pytest
 import pidac
 from pidac.analysis.access import loop_spec
 from pidac.analysis.analyze import config_result
-from pidac.analysis.margins import (frequency_grid, freq_response, loop_margins,
-                                    velocity_loop_gain_margin)
+from pidac.analysis.margins import (
+    freq_response,
+    frequency_grid,
+    loop_margins,
+    velocity_loop_gain_margin,
+)
 from pidac.models.paper_arm import ArmParams, inertia
 
 warnings.filterwarnings("ignore", category=RuntimeWarning)
@@ -49,7 +53,7 @@ def test_siso_margins_agree_with_python_control():
     import control
     P = control.c2d(control.tf([1.0], [0.05, 1.0, 0.0]), T)
     L = 20.0 * P * control.tf([1.0], [1.0, 0.0, 0.0, 0.0], T)      # three samples of delay
-    gm, pm, wg, wp = control.stability_margins(L)[:4]
+    gm, pm = control.stability_margins(L)[:2]
     w = frequency_grid(T, points=4000)
     m = loop_margins(freq_response(control.ss(L), w), w, T, stable=True)
     assert m.gain_margin == pytest.approx(gm, rel=2e-3)

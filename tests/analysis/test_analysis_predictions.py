@@ -12,7 +12,12 @@ import pidac
 from pidac.analysis.access import loop_spec
 from pidac.analysis.analyze import analyze
 from pidac.analysis.lin_faults import simulate_faults
-from pidac.analysis.tracking import _inputs, after_change_spec, predict_tracking, simulate_inputs
+from pidac.analysis.tracking import (
+    _inputs,
+    after_change_spec,
+    predict_tracking,
+    simulate_inputs,
+)
 
 warnings.filterwarnings("ignore", category=RuntimeWarning)
 

@@ -6,11 +6,14 @@ import math
 
 import numpy as np
 import pytest
+from reference.naive_diff import bd_naive, kalman_naive, levant_naive
 
-from pidac.blocks.backward_difference import BackwardDifference, BackwardDifferenceParams
+from pidac.blocks.backward_difference import (
+    BackwardDifference,
+    BackwardDifferenceParams,
+)
 from pidac.blocks.kalman import KalmanCA, KalmanParams
 from pidac.blocks.levant import LAMBDAS, Levant, LevantParams
-from reference.naive_diff import bd_naive, kalman_naive, levant_naive
 
 T = 2e-3
 RES = 2 * math.pi / 4000

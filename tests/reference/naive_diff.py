@@ -8,8 +8,6 @@
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 
@@ -38,7 +36,7 @@ def levant_naive(y, order, L, lam, dt, method="explicit", substeps=1):
                 s, v = 0.0, sstar / h ** (n + 1)
             else:
                 f = lambda x: x + sum(h ** (i + 1) * _phi(lam, L, n, i, x) for i in range(n)) \
-                    + jump * np.sign(x) - sstar                          # noqa: E731
+                    + jump * np.sign(x) - sstar
                 s = brentq(f, -abs(sstar), abs(sstar), xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=500) \
                     if sstar > 0 else -brentq(lambda x: f(-x) * -1, 0.0, abs(sstar), xtol=1e-300,
                                               rtol=4 * np.finfo(float).eps, maxiter=500)
