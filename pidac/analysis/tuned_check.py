@@ -109,7 +109,8 @@ def tuned_section(names, baseline: str = "fig7-pidac-vertical", seeds: int = 5) 
         for r in chk["rows"]:
             p = pred.get(r["fault"])
             if isinstance(p, dict):
-                p = (f"linear: max {_mrad(p['max_error_frozen'])} vs bound {_mrad(p['bound'])}, thaw jump "
+                p = (("linear (no identification or feedforward in it): " if sc.controller.identification.enabled
+                      else "linear: ") + f"max {_mrad(p['max_error_frozen'])} vs bound {_mrad(p['bound'])}, thaw jump "
                      f"{_mrad(p['thaw_jump'])} (glitch threshold 200)")
             elif p is not None:
                 p = "stable" if p else "diverges"
