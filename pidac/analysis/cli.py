@@ -123,7 +123,7 @@ def _tune(a) -> int:
 
     from ..sim.output import OutputError, write_json_atomic
     from ..sim.scenario import load_scenario, parse_scenario
-    from .tune import Constraints, tune
+    from .tuner import Constraints, tune
     try:
         import tomli_w
     except ImportError:
