@@ -91,7 +91,7 @@ def _cycle_md(lc, meas) -> list[str]:
             f"the boundary-layer variable of ESDS stage 2 has RMS {', '.join(f'{v:.2f}' for v in sig[2:])} φ "
             "(stage 1: " + ", ".join(f"{v:.2f}" for v in sig[:2]) + " φ): stage 2 is saturated most of the time. "
             "Its random-input describing function moves the DAC loop's pair down to the quasi-linear "
-            "frequency (the spectral peak of runs that settle in normal tracking sits there); a large "
+            "frequency and lowers its damping as s grows; a large "
             "oscillation lowers stage 2's gain further, and the sinusoidal describing function puts the "
             "pair on the unit circle at the crossing frequency (ζ < 0 in the quasi-linear column: the pair "
             "already grows there). What remains between that and the "
