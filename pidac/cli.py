@@ -159,7 +159,8 @@ def _cmd_bench(a) -> int:
 
 
 # rooms that bring their own subcommands: each module has add_parser(subparsers) and run(args)
-_EXTENSIONS = {"sweep.cli": ("sweep",), "rt.cli": ("plant-server", "control")}
+_EXTENSIONS = {"sweep.cli": ("sweep",), "rt.cli": ("plant-server", "control"),
+               "analysis.cli": ("analyze", "tune")}
 
 
 def _dispatch(a) -> int:
