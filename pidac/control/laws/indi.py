@@ -267,7 +267,7 @@ class INDIParams:
 
     def pack(self, n: int) -> INDIPacked:
         G0 = square(self.G0, n, "INDI G0")
-        if abs(np.linalg.det(G0)) < 1e-12 * np.max(np.abs(G0)) ** n:
+        if not abs(np.linalg.det(G0)) > 1e-12 * np.max(np.abs(G0)) ** n:
             raise LawError("INDI G0 must be invertible")
         lo, hi = effectiveness_bounds(G0, self.g_factor)
         return INDIPacked(per_joint(self.kp, n, "INDI kp"), per_joint(self.kd, n, "INDI kd"),
