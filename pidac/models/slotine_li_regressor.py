@@ -31,7 +31,7 @@ import numpy as np
 from .._jit import njit
 from .paper_arm import sgn
 
-__all__ = ["slotine_li_regressor_into", "slotine_li_regressor", "coriolis_matrix"]
+__all__ = ["coriolis_matrix", "slotine_li_regressor", "slotine_li_regressor_into"]
 
 
 @njit

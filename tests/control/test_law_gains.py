@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from reference.naive import physical_M
 
 from pidac.blocks.esds import ESDSParams, esds_step
 from pidac.control.laws.common import LawError
@@ -17,7 +18,6 @@ from pidac.control.laws.slotine_li import SlotineLiParams
 from pidac.control.laws.stability import tdc_radius
 from pidac.control.laws.tdc import TDCParams, tdc_law
 from pidac.models.paper_arm import ArmParams
-from reference.naive import physical_M
 
 STAGES = [(1500.0, 160.0, 2.0), (1500.0, 150.0, 20.0)]       # Table 2, read as stages
 DT = 2e-3

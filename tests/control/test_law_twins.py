@@ -4,13 +4,19 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from reference.baselines_naive import (
+    CTCNaive,
+    INDINaive,
+    PDGravityNaive,
+    SlotineLiNaive,
+    TDCNaive,
+)
 
 from pidac.control.laws.ctc import CTC, CTCParams
 from pidac.control.laws.indi import INDI, INDIParams
 from pidac.control.laws.pd_gravity import PDGravity, PDGravityParams
 from pidac.control.laws.slotine_li import SlotineLi, SlotineLiParams
 from pidac.control.laws.tdc import TDC, TDCParams
-from reference.baselines_naive import CTCNaive, INDINaive, PDGravityNaive, SlotineLiNaive, TDCNaive
 
 STEPS = 1000
 TOL = 1e-12

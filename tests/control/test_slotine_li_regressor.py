@@ -6,11 +6,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from reference.baselines_naive import christoffel_C, mdot, slotine_li_torque
+from reference.naive import random_physical
 
 from pidac.models.paper_arm import ArmParams, bias, inertia, regressor
 from pidac.models.slotine_li_regressor import coriolis_matrix, slotine_li_regressor
-from reference.baselines_naive import christoffel_C, mdot, slotine_li_torque
-from reference.naive import random_physical
 
 
 def _state(rng):
@@ -64,7 +64,7 @@ def test_affine_in_dq_r_and_ddq_r_except_coulomb():
     q, dq, r1, a1 = _state(rng)
     _, _, r2, a2 = _state(rng)
     z = np.zeros(2)
-    f = lambda r, a: slotine_li_regressor(q, dq, r, a) @ Jnc - slotine_li_regressor(q, dq, z, z) @ Jnc  # noqa: E731
+    f = lambda r, a: slotine_li_regressor(q, dq, r, a) @ Jnc - slotine_li_regressor(q, dq, z, z) @ Jnc
     np.testing.assert_allclose(f(r1 + r2, a1 + a2), f(r1, a1) + f(r2, a2), rtol=1e-12, atol=1e-13)
     M = inertia(J, q)
     np.testing.assert_allclose(f(z, a1), M @ a1, rtol=1e-12)

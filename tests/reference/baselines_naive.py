@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
-from reference.naive import physical_M, physical_h
+from reference.naive import physical_h, physical_M
 
 
 def _errors(ref, qm, dq):

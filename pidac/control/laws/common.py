@@ -13,7 +13,7 @@ import numpy as np
 
 from ..._jit import njit
 
-__all__ = ["tracking_errors", "per_joint", "check_dt", "square", "nested", "LawError"]
+__all__ = ["LawError", "check_dt", "nested", "per_joint", "square", "tracking_errors"]
 
 
 class LawError(ValueError):

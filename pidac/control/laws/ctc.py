@@ -30,7 +30,7 @@ from ..._jit import njit
 from ...blocks.pid import PIDParams, pid_step
 from .common import LawError, check_dt, per_joint, tracking_errors
 
-__all__ = ["CTCParams", "CTCPacked", "CTCState", "ctc_law", "CTC"]
+__all__ = ["CTC", "CTCPacked", "CTCParams", "CTCState", "ctc_law"]
 
 
 class CTCPacked(NamedTuple):

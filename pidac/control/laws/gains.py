@@ -74,7 +74,7 @@ class GainRule:
         if not (0 <= self.margin < 1):
             raise LawError(f"gain rule margin must be in [0, 1), got {self.margin!r}")
 
-    def design(self, *, dt: float, stages, M0, M_samples) -> "Gains":
+    def design(self, *, dt: float, stages, M0, M_samples) -> Gains:
         """Gains for sample period dt [s], the shared differentiator's ESDS stages (ur2, s, phi)
         each, the nominal inertia M0 (n, n) at the task's centre and M over the workspace
         (k, n, n) (both with the rotor inertia the controller knows) [kg m²]."""
@@ -171,7 +171,7 @@ class Gains:
 
     def sampled_loop(self) -> dict:
         """T·max_θ ρ(M⁻¹K_D) of each torque-level law, against the bound 2 (the rule keeps <= 2(1-μ))."""
-        kp, kd, _ = self._poly
+        kd = self._poly[1]
         return {"pid": self.dt * kd * self.rho, "pd_gravity": self.dt * 2 * self.zeta * self.omega * self.rho,
                 "slotine_li": self.dt * self.omega * self.rho, "ctc_oracle": self.dt * kd,
                 "tdc": self.dt * 2 * self.zeta * self.omega * self.tdc_c}

@@ -45,15 +45,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..._jit import njit
 from .common import LawError, check_dt, nested, per_joint, square, tracking_errors
 
-__all__ = ["INDIParams", "INDIPacked", "INDIState", "indi_law", "INDI", "FLAG_G_RESET",
-           "butter2_step", "effectiveness_bounds"]
+__all__ = [
+    "FLAG_G_RESET",
+    "INDI",
+    "INDIPacked",
+    "INDIParams",
+    "INDIState",
+    "butter2_step",
+    "effectiveness_bounds",
+    "indi_law",
+]
 
 FLAG_G_RESET = 1
 
@@ -234,7 +242,7 @@ class INDIParams:
     joint; dt [s]; cutoff_hz of F [Hz]; adaptive; mu: NLMS step per sample (0 < mu < 2);
     eps: NLMS regularization [(N m/s)²]; g_factor: the clamp factor f (> 1); estimate:
     "elements" (Paparazzi) or "columns" (module docstring)."""
-    G0: tuple
+    G0: Any                # array-like (n, n), stored as nested tuples
     kp: float | tuple = 100.0
     kd: float | tuple = 20.0
     dt: float = 2e-3
@@ -261,7 +269,7 @@ class INDIParams:
 
     def filter_coefficients(self) -> np.ndarray:
         """F as [b0, b1, b2, a1, a2]: 2nd-order Butterworth by scipy.signal.butter (bilinear)."""
-        from scipy import signal
+        from scipy import signal  # type: ignore[import-untyped]
         b, a = signal.butter(2, self.cutoff_hz, btype="low", fs=1.0 / self.dt)
         return np.array([b[0], b[1], b[2], a[1], a[2]]) / a[0]
 

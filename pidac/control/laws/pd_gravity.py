@@ -23,7 +23,7 @@ import numpy as np
 from ..._jit import njit
 from .common import per_joint
 
-__all__ = ["PDGravityParams", "PDGravityPacked", "pd_gravity_law", "PDGravity"]
+__all__ = ["PDGravity", "PDGravityPacked", "PDGravityParams", "pd_gravity_law"]
 
 
 class PDGravityPacked(NamedTuple):

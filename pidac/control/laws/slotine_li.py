@@ -32,15 +32,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..._jit import njit
 from .common import LawError, check_dt, per_joint, tracking_errors
 
-__all__ = ["SlotineLiParams", "SlotineLiPacked", "SlotineLiState", "slotine_li_reference",
-           "slotine_li_law", "SlotineLi", "FLAG_PROJECTED", "FLAG_SKIPPED"]
+__all__ = [
+    "FLAG_PROJECTED",
+    "FLAG_SKIPPED",
+    "SlotineLi",
+    "SlotineLiPacked",
+    "SlotineLiParams",
+    "SlotineLiState",
+    "slotine_li_law",
+    "slotine_li_reference",
+]
 
 FLAG_PROJECTED = 1
 FLAG_SKIPPED = 2
@@ -65,10 +73,10 @@ class SlotineLiState(NamedTuple):
 class SlotineLiParams:
     """sigma0, gamma, lo, hi: (p,) each (initial estimate, Γ diagonal > 0, box lo <= sigma0 <= hi);
     kd [N m s/rad], lam [1/s], armature [kg m²] per joint; dt [s]."""
-    sigma0: tuple
-    gamma: tuple
-    lo: tuple
-    hi: tuple
+    sigma0: Any            # array-like, stored as a tuple
+    gamma: Any
+    lo: Any
+    hi: Any
     kd: float | tuple = 0.5
     lam: float | tuple = 20.0
     armature: float | tuple = 0.0
@@ -92,11 +100,10 @@ class SlotineLiParams:
             raise LawError("Slotine-Li needs lo <= sigma0 <= hi for every parameter")
 
     def pack(self, n: int) -> SlotineLiPacked:
-        a = lambda v: np.array(v, dtype=float)  # noqa: E731
         return SlotineLiPacked(per_joint(self.kd, n, "Slotine-Li kd"),
                                per_joint(self.lam, n, "Slotine-Li lam"),
                                per_joint(self.armature, n, "Slotine-Li armature"),
-                               a(self.gamma), a(self.lo), a(self.hi), float(self.dt))
+                               np.array(self.gamma), np.array(self.lo), np.array(self.hi), float(self.dt))
 
     def fresh_state(self, n: int) -> SlotineLiState:
         return SlotineLiState(np.array(self.sigma0, dtype=float), np.zeros((5, n)))

@@ -20,11 +20,11 @@ from __future__ import annotations
 import numpy as np
 
 from ...blocks.esds import ESDSParams, esds_step
-from .ctc import CTCParams, ctc_law
+from .ctc import ctc_law
 from .indi import INDIParams, indi_law
 from .tdc import TDCParams, tdc_law
 
-__all__ = ["loop_radius", "stable_interval", "tdc_radius", "indi_radius"]
+__all__ = ["indi_radius", "loop_radius", "stable_interval", "tdc_radius"]
 
 
 _NOT_STATE = {"wk", "W", "G", "kappa", "started"}

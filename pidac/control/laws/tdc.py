@@ -21,14 +21,14 @@ sample (n,), used with ``accel_delay = 1``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..._jit import njit
 from .common import LawError, nested, per_joint, square, tracking_errors
 
-__all__ = ["TDCParams", "TDCPacked", "TDCState", "tdc_law", "TDC"]
+__all__ = ["TDC", "TDCPacked", "TDCParams", "TDCState", "tdc_law"]
 
 
 class TDCPacked(NamedTuple):
@@ -49,7 +49,7 @@ class TDCParams:
     accel_delay: 0 = newest θ̈_e, 1 = the one before."""
     kp: float | tuple = 100.0
     kd: float | tuple = 20.0
-    Mbar: float | tuple = 1e-3
+    Mbar: Any = 1e-3       # scalar c (c·I) or array-like (n, n), stored as nested tuples
     accel_delay: int = 0
 
     def __post_init__(self):
