@@ -22,11 +22,12 @@ ROOT = HERE.parent
 def kernel_outputs() -> dict:
     """Run every block kernel on fixed pseudo-random inputs; return the results by name."""
     from pidac import _jit
-    from pidac.models.paper_arm import ArmParams, accel, bias_into, inertia_into, regressor_into
+    from pidac.models.paper_arm import (ArmParams, accel, bias_into, inertia_into, inertia_is_pd,
+                                        project_inertia, regressor_into)
     from pidac.blocks.esds import ESDSParams, esds_reset, esds_step
     from pidac.blocks.encoder import quantize_into
     from pidac.blocks.filters import LowPassParams, SVFParams, lpf_reset, lpf_step, svf_reset, svf_step
-    from pidac.blocks.rls import inertia_is_pd, project_inertia, rls_update
+    from pidac.blocks.rls import rls_update
     from pidac.blocks.pid import PIDParams, pid_step
     from pidac.plants.native import clip_torque, rk4_advance
 
@@ -170,21 +171,21 @@ def test_sign_friction_plant_runs_in_plain_python():
 
 
 SUBSET = [
-    "tests/test_arm.py::test_regressor_identity_1000_random_arms_and_states",
-    "tests/test_arm.py::test_M_h_energy_against_physical_lagrangian_and_eq4",
-    "tests/test_arm.py::test_friction_tanh_and_forward_dynamics_against_physics",
-    "tests/test_plant.py::test_rk4_order_four_against_solve_ivp",
-    "tests/test_esds.py::test_linear_region_matches_exact_euler_z_transfer",
-    "tests/test_esds.py::test_saturation_step_is_exactly_ur2_dt",
-    "tests/test_esds.py::test_class_kernel_and_naive_loop_agree",
-    "tests/test_filters.py::test_lpf_class_equals_lfilter",
-    "tests/test_filters.py::test_svf_kernel_multichannel_independent",
-    "tests/test_pid.py",
-    "tests/test_encoder.py",
-    "tests/test_rls.py::test_rls_step_by_step_equals_paper_equations_with_inv",
-    "tests/test_rls.py::test_rls_equals_batch_eq9",
-    "tests/test_rls.py::test_zero_regressor_changes_nothing_without_forgetting",
-    "tests/test_rls.py::test_project_inertia_makes_pd_and_leaves_rest",
+    "tests/models/test_paper_arm.py::test_regressor_identity_1000_random_arms_and_states",
+    "tests/models/test_paper_arm.py::test_M_h_energy_against_physical_lagrangian_and_eq4",
+    "tests/models/test_paper_arm.py::test_friction_tanh_and_forward_dynamics_against_physics",
+    "tests/plants/test_native_plant.py::test_rk4_order_four_against_solve_ivp",
+    "tests/blocks/test_esds.py::test_linear_region_matches_exact_euler_z_transfer",
+    "tests/blocks/test_esds.py::test_saturation_step_is_exactly_ur2_dt",
+    "tests/blocks/test_esds.py::test_class_kernel_and_naive_loop_agree",
+    "tests/blocks/test_filters.py::test_lpf_class_equals_lfilter",
+    "tests/blocks/test_filters.py::test_svf_kernel_multichannel_independent",
+    "tests/blocks/test_pid.py",
+    "tests/blocks/test_encoder.py",
+    "tests/blocks/test_rls.py::test_rls_step_by_step_equals_paper_equations_with_inv",
+    "tests/blocks/test_rls.py::test_rls_equals_batch_eq9",
+    "tests/blocks/test_rls.py::test_zero_regressor_changes_nothing_without_forgetting",
+    "tests/models/test_paper_arm.py::test_project_inertia_makes_pd_and_leaves_rest",
 ]
 
 
