@@ -66,7 +66,7 @@ def run(law: str, scenario: str = "fig7-pidac-vertical", *, t_end: float | None 
     gains, J_nom, Y_ref = paper_arm_gains(arm, dt, stages, rule or GainRule())
     ctl = make_law(law, gains, J_nom, Y_ref, Ia)
     J_model = J_nom.copy()
-    rp = pack_reference(sc.reference.amplitude, sc.reference.period)
+    rp, rtab = pack_reference(sc.reference.runtime(), 2), np.zeros((0, 3, 2))
     ref = np.zeros((3, 2))
     esds = CascadeESDS()
     qm = np.zeros(2)
@@ -83,7 +83,7 @@ def run(law: str, scenario: str = "fig7-pidac-vertical", *, t_end: float | None 
             plant.set_payload(changes.pop(0)[1])
             if model == "oracle":
                 J_model = plant.arm.base_params()
-        reference_into(rp, t, ref)
+        reference_into(rp, rtab, t, ref)
         # sense
         if sense == "esds":
             quantize_into(plant.x[:2].copy(), PAPER_RESOLUTION, False, qm)

@@ -3,6 +3,7 @@ every designed property checked independently (polynomial roots, the physical M 
 reference.naive, a time-domain run of the linear loop against its spectral radius)."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -49,7 +50,7 @@ def test_ctc_and_pid_place_the_poles(design):
 
 def test_torque_gains_respect_the_sampled_loop_bound(design):
     arm, g, _, _ = design
-    phys = dict(arm.model_dump(), plane="vertical")
+    phys = dict(dataclasses.asdict(arm), plane="vertical")
     kd = np.diag(g.pid().kd)
     rho = max(np.max(np.linalg.eigvals(np.linalg.solve(physical_M(phys, (0.0, q2), arm.rotor_inertia), kd)).real)
               for q2 in np.linspace(-math.pi, math.pi, 361))
