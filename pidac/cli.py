@@ -86,10 +86,15 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("--t-end", type=_t_end, help="override the duration of every run [s]")
     rp.add_argument("--seeds", type=_positive_int, default=5, help="seeds for the studies (default 5)")
     rp.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo experiment (Figs. 9-11)")
+    rp.add_argument("--no-analysis", action="store_true",
+                    help="skip the stability analysis, the tuned designs and the differentiators")
 
     f = sub.add_parser("faults", help="run every fault under every controller; write DIR/faults.md")
     f.add_argument("--out", required=True, help="output folder")
     f.add_argument("--t-end", type=_t_end, default=15.0, help="duration of each run [s]")
+    f.add_argument("--scenario", nargs="+", metavar="NAME", help="scenarios (names or TOML paths) instead of "
+                   "the paper's three controllers")
+    f.add_argument("--seeds", type=_positive_int, default=3, help="seeds of the random faults (default 3)")
 
     sk = sub.add_parser("soak", help="long PID-DAC+SI run: finiteness, P ≻ 0, bounded error")
     sk.add_argument("--hours", type=_hours, default=1.0, help="simulated hours (default 1)")
@@ -98,6 +103,7 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="timing of the blocks, the controller step and whole runs")
     b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     b.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+    b.add_argument("--only", metavar="NAME", nargs="+", help="only these benchmarks (e.g. bench_rls bench_loop)")
     for mod in _EXTENSIONS:
         importlib.import_module(f".{mod}", __package__).add_parser(sub)
     return p
@@ -131,7 +137,7 @@ def _cmd_reproduce(a) -> int:
     from .sim.output import check_writable
     from .paper.report import reproduce
     check_writable(a.out)
-    path = reproduce(out=a.out, t_end=a.t_end, seeds=a.seeds, mujoco=not a.no_mujoco)
+    path = reproduce(out=a.out, t_end=a.t_end, seeds=a.seeds, mujoco=not a.no_mujoco, analysis=not a.no_analysis)
     print(f"report: {path}")
     return 0
 
@@ -140,7 +146,7 @@ def _cmd_faults(a) -> int:
     from .paper.fault_table import fault_table
     from .sim.output import check_writable
     check_writable(a.out)
-    path = fault_table(out=a.out, t_end=a.t_end)
+    path = fault_table(out=a.out, t_end=a.t_end, seeds=a.seeds, scenarios=a.scenario)
     print(f"fault table: {path}")
     return 0
 
@@ -154,7 +160,11 @@ def _cmd_soak(a) -> int:
 
 def _cmd_bench(a) -> int:
     from .bench import run_bench
-    run_bench(json_path=a.json, quick=a.quick)
+    from .bench import MODULES
+    bad = [m for m in (a.only or ()) if m not in MODULES]
+    if bad:
+        raise UserError(f"unknown benchmark {bad[0]!r}; choose from {', '.join(MODULES)}")
+    run_bench(json_path=a.json, quick=a.quick, only=tuple(a.only) if a.only else None)
     return 0
 
 

@@ -28,7 +28,8 @@ from ..sim.output import check_json_path, write_json_atomic
 
 __all__ = ["run_bench", "format_table"]
 
-MODULES = ("bench_rls", "bench_controller", "bench_loop", "bench_alloc", "bench_many", "bench_compile")
+MODULES = ("bench_rls", "bench_controller", "bench_loop", "bench_alloc", "bench_many", "bench_compile",
+           "bench_analysis", "bench_urdf", "bench_sweep", "bench_rt")
 
 
 def _load(name: str):
@@ -150,6 +151,49 @@ def format_table(rows: list[dict], r: dict | None = None) -> str:
     return "\n".join(out)
 
 
+def _rows_rooms(r: dict, quick: bool) -> list[dict]:
+    """Rows of the analysis, URDF, sweep and real-time benchmarks."""
+    rows = []
+
+    def judge(cond):
+        return None if quick else bool(cond)
+
+    if "bench_analysis" in r:
+        b = r["bench_analysis"]
+        worst = max(b["analyze_working_s"], b["analyze_printed_s"])
+        rows.append(_row("pidac analyze, 2-joint scenario", worst, "s", "<= 1 s", judge(worst <= 1.0), None,
+                         f"working {b['analyze_working_s']:.2f} s, printed {b['analyze_printed_s']:.2f} s"))
+    if "bench_urdf" in r:
+        b = r["bench_urdf"]
+        h = b.get("t_end_s", 15.0)
+        full = h == 15.0
+        for name, tgt in (("pinocchio", 5.0), ("mujoco", 3.0)):
+            if f"run_{name}_s" in b:
+                rows.append(_row(f"{h:g} s Panda PD run, {name} plant", b[f"run_{name}_s"], "s",
+                                 f"<= {tgt:g} s (15 s)", judge(full and b[f"run_{name}_s"] <= tgt), None,
+                                 f"CPU {b[f'run_{name}_cpu_s']:.2f} s"))
+    if "bench_sweep" in r:
+        b = r["bench_sweep"]
+        if "scale" in b:
+            rows.append(_row(f"sweep, {b['scale']['n']:,} runs of 15 s, pool", b["scale"]["wall_s"], "s",
+                             "<= 240 s", judge(b["scale"]["wall_s"] <= 240.0), None,
+                             f"{b['scale']['ms_per_run']:.1f} ms/run"))
+        if "dask" in b:
+            d = b["dask"]
+            rows.append(_row(f"sweep, {d['n']} runs, Dask LocalCluster/pool", d["ratio_dask_over_pool"], "x",
+                             "<= 1.3x, rows identical", judge(d["ratio_dask_over_pool"] <= 1.3 and d["identical_rows"]),
+                             None, f"identical rows: {d['identical_rows']}"))
+    if "bench_rt" in r and r["bench_rt"].get("fifo"):
+        f = r["bench_rt"]["fifo"]
+        rows += [
+            _row("500 Hz over UDP, missed deadlines", f["deadline_miss_fraction"] * 100, "%", "<= 0.1 %",
+                 judge(f["deadline_miss_fraction"] <= 1e-3), None, f"scheduler {f.get('scheduler', '?')}"),
+            _row("500 Hz over UDP, p99 period error", f["period_error_p99"] * 1e3, "ms", "<= 0.2 ms",
+                 judge(f["period_error_p99"] <= 2e-4), None, ""),
+        ]
+    return rows
+
+
 def run_bench(json_path: str | None = None, quick: bool = False, only: tuple | None = None) -> dict:
     """Run the benchmarks, print the table, optionally write everything as JSON; returns it."""
     from .. import __version__
@@ -164,7 +208,7 @@ def run_bench(json_path: str | None = None, quick: bool = False, only: tuple | N
         t0 = time.perf_counter()
         results[name] = _load(name).measure(quick=quick)
         took[name] = time.perf_counter() - t0
-    rows = _rows(results, quick)
+    rows = _rows(results, quick) + _rows_rooms(results, quick)
     table = format_table(rows, results)
     m = _common.machine()
     print(f"pidac {__version__} bench{' (quick: indicative only)' if quick else ''}: "

@@ -117,13 +117,18 @@ def _run(sc: Scenario, seed: int) -> dict:
             "rms": s["rms_error"], "max": s["max_error"], "saturated": s["saturated_samples"]}
 
 
-def fault_rows(t_end: float = 15.0, seeds: int = 3, *, controllers=None, faults=None) -> list[dict]:
-    """One row per (controller, fault): see the module docstring for the columns."""
+def fault_rows(t_end: float = 15.0, seeds: int = 3, *, controllers=None, faults=None,
+               scenarios=None) -> list[dict]:
+    """One row per (controller, fault): see the module docstring for the columns.
+
+    ``scenarios``: {label: scenario name or path} to run instead of the three paper controllers."""
     if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
         raise ValueError(f"t_end must be a finite number > 0, got {t_end!r}")
     if not (isinstance(seeds, int) and seeds >= 1):
         raise ValueError(f"seeds must be an integer >= 1, got {seeds!r}")
     ctrls = CONTROLLERS if controllers is None else {c: CONTROLLERS[c] for c in controllers}
+    if scenarios is not None:
+        ctrls = dict(scenarios)
     names = [f.name for f in FAULTS] if faults is None else list(faults)
     if "none" not in names:
         names = ["none"] + names
@@ -192,10 +197,11 @@ def markdown_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def _intro(t_end: float, seeds: int) -> list[str]:
+def _intro(t_end: float, seeds: int, scenarios=None) -> list[str]:
+    which = CONTROLLERS if scenarios is None else scenarios
     return [
-        f"Every fault under every controller; runs of {t_end:g} s on the working scenarios "
-        f"({', '.join(f'{c}: {s}' for c, s in CONTROLLERS.items())}). Random faults: worst of "
+        f"Every fault under every controller; runs of {t_end:g} s on the scenarios "
+        f"({', '.join(f'{c}: {s}' for c, s in which.items())}). Random faults: worst of "
         f"{seeds} seed(s) (simulation.seed = 0..{seeds - 1}); deterministic faults: one run.",
         "",
         f"*bound kept*: no divergence and max |e| (true angles) ≤ {BOUND_FACTOR:g} × the no-fault run's "
@@ -213,12 +219,15 @@ def fault_report(t_end: float | None = None, seeds: int = 3) -> dict:
     return {"markdown": "\n".join(md), "rows": rows, "claims": []}
 
 
-def fault_table(out: str | Path, t_end: float = 15.0, seeds: int = 3) -> Path:
-    """Run the table and write ``out/faults.md`` and ``out/faults.json`` (atomically)."""
+def fault_table(out: str | Path, t_end: float = 15.0, seeds: int = 3, scenarios=None) -> Path:
+    """Run the table and write ``out/faults.md`` and ``out/faults.json`` (atomically);
+    ``scenarios`` as :func:`fault_rows`."""
     from ..sim.output import atomic_dir, check_writable, to_json
     out = check_writable(out)
-    rows = fault_rows(t_end=t_end, seeds=seeds)
-    lines = ["# Fault table", ""] + _intro(t_end, seeds) + [markdown_table(rows), "", "Fault definitions:", ""]
+    if scenarios is not None:
+        scenarios = {str(s): str(s) for s in scenarios if load_scenario(s)}   # each checked before running
+    rows = fault_rows(t_end=t_end, seeds=seeds, scenarios=scenarios)
+    lines = ["# Fault table", ""] + _intro(t_end, seeds, scenarios) + [markdown_table(rows), "", "Fault definitions:", ""]
     lines += [f"- `{f.name}`: {f.description}" for f in FAULTS]
     with atomic_dir(out) as tmp:
         (tmp / "faults.md").write_text("\n".join(lines) + "\n")
