@@ -187,7 +187,7 @@ def _rows_rooms(r: dict, quick: bool) -> list[dict]:
         f = r["bench_rt"]["fifo"]
         rows += [
             _row("500 Hz over UDP, missed deadlines", f["deadline_miss_fraction"] * 100, "%", "<= 0.1 %",
-                 judge(f["deadline_miss_fraction"] <= 1e-3), None, f"scheduler {f.get('scheduler', '?')}"),
+                 judge(f["deadline_miss_fraction"] <= 1e-3), None, f"{f.get('deadline_misses', '?')} of {f.get('samples', '?')} samples"),
             _row("500 Hz over UDP, p99 period error", f["period_error_p99"] * 1e3, "ms", "<= 0.2 ms",
                  judge(f["period_error_p99"] <= 2e-4), None, ""),
         ]
