@@ -66,6 +66,12 @@ def check(obj, prefix: str = "") -> None:
             if f.default is not None:
                 raise ParamError(f"{name} must not be None")
             continue
+        if m["choices"] is not None and not isinstance(v, (str, tuple)):
+            raise ParamError(f"{name} must be one of {list(m['choices'])}, got {v!r}")
+        if isinstance(v, bool) and not isinstance(f.default, bool):
+            raise ParamError(f"{name} must be a number, got {v!r}")
+        if isinstance(f.default, bool) and not isinstance(v, bool):
+            raise ParamError(f"{name} must be true or false, got {v!r}")
         if m["choices"] is not None:
             if isinstance(v, str):
                 if v not in m["choices"]:

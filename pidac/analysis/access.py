@@ -93,7 +93,7 @@ def _model_arm(sc):
 
 def _mhat_params(sc, J_model):
     """σ that the DAC's M̂ is built from for ``mass_matrix = estimate`` (its start value)."""
-    from ..blocks.rls import inertia_is_pd, project_inertia
+    from ..models.paper_arm import inertia_is_pd, project_inertia
     ident = sc.controller.identification
     sig = J_model.copy() if ident.sigma0 == "nominal" else np.zeros(9)
     if not inertia_is_pd(sig):

@@ -182,15 +182,22 @@ class Controller:
         else:
             ref = self.state.work[W.REF0:W.REF0 + 3]
             reference_into(self._rp, self._rtab, t, ref)
-            self._flags = self.step_with_reference(q, t, ref, buf)
+            self.step_with_reference(q, t, ref, buf)
         return buf.copy() if out is None else out
 
     def step_with_reference(self, q, t: float, ref, out) -> int:
-        """One sample with a given reference (3, n); returns the flags as an int. The
-        composition of :mod:`pidac.control.phases` around the model, from Python."""
-        P, S, model = self.params, self.state, self.model
+        """One sample with a given reference (3, n) into ``out`` (n,); returns the flags as an
+        int (``flags`` follows). On the paper's arm the compiled kernel, else the composition
+        of :mod:`pidac.control.phases` around the model, from Python."""
         if self._compiled:
-            return int(paper_step(P, S, q, t, ref, out))
+            self._flags = int(paper_step(self.params, self.state, q, t, ref, out))
+        else:
+            self._flags = self._compose(q, t, ref, out)
+        return self._flags
+
+    def _compose(self, q, t: float, ref, out) -> int:
+        """The phases around the model's methods (module docstring)."""
+        P, S, model = self.params, self.state, self.model
         svf_on = P.idc[I.SIGNALS] != 0.0
         wk, Lam = S.work, S.regs[RG.LAM]
         flags, ok, just_started = sense(P.cfg, svf_on, P.esds_v, P.esds_a, S.esds[0], S.esds[1], S.misc, wk,

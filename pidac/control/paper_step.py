@@ -51,7 +51,10 @@ def _mass(cfg, idc, pvec, jvec, sigma, psc, wk, M):
     elif src == 1:
         for i in range(s.shape[0]):
             s[i] = sigma[i]
-        if not (math.isfinite(s[0]) and math.isfinite(s[1]) and math.isfinite(s[2])):
+        finite = True
+        for i in range(s.shape[0]):
+            finite = finite and math.isfinite(s[i])
+        if not finite:
             flags |= _MHAT_NOT_PD
             for i in range(s.shape[0]):
                 s[i] = nom[i]

@@ -38,3 +38,14 @@ def test_python_composition_replays_the_compiled_one(name):
         assert np.array_equal(ta, tb), (k, ta, tb)
         assert a.flags == b.flags, k
     assert np.array_equal(a.sigma, b.sigma) and np.array_equal(a.P, b.P)
+
+
+def test_both_paths_flag_a_non_finite_estimate_the_same_way():
+    sc = pidac.load_scenario("fig8-pidac-si-vertical").with_(controller={"identification": {"warmup": 100.0}})
+    cfg, arm, dt = sc.controller.runtime(), sc.arm.runtime(), sc.simulation.dt
+    ctls = [Controller(cfg, arm, dt=dt, compiled=c) for c in (True, False)]
+    for c in ctls:
+        c.state.sigma[8] = np.nan               # a gravity estimate gone bad; J1-J3 still finite
+    taus = [c.step(np.zeros(2), 0.0) for c in ctls]
+    assert ctls[0].flags == ctls[1].flags and ctls[0].flags & pidac.Flag.MHAT_NOT_PD
+    assert np.array_equal(taus[0], taus[1])
