@@ -33,7 +33,8 @@ def _t_end(s: str) -> float:
     return v
 
 
-def _positive_int(s: str) -> int:
+def positive_int(s: str) -> int:
+    """argparse type: an integer >= 1."""
     try:
         v = int(s)
     except ValueError:
@@ -84,7 +85,7 @@ def _parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("reproduce", help="run every paper scenario and write DIR/report.md")
     rp.add_argument("--out", required=True, help="output folder")
     rp.add_argument("--t-end", type=_t_end, help="override the duration of every run [s]")
-    rp.add_argument("--seeds", type=_positive_int, default=5, help="seeds for the studies (default 5)")
+    rp.add_argument("--seeds", type=positive_int, default=5, help="seeds for the studies (default 5)")
     rp.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo experiment (Figs. 9-11)")
     rp.add_argument("--no-analysis", action="store_true",
                     help="skip the stability analysis, the tuned designs and the differentiators")
@@ -94,7 +95,7 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--t-end", type=_t_end, default=15.0, help="duration of each run [s]")
     f.add_argument("--scenario", nargs="+", metavar="NAME", help="scenarios (names or TOML paths) instead of "
                    "the paper's three controllers")
-    f.add_argument("--seeds", type=_positive_int, default=3, help="seeds of the random faults (default 3)")
+    f.add_argument("--seeds", type=positive_int, default=3, help="seeds of the random faults (default 3)")
 
     sk = sub.add_parser("soak", help="long PID-DAC+SI run: finiteness, P ≻ 0, bounded error")
     sk.add_argument("--hours", type=_hours, default=1.0, help="simulated hours (default 1)")

@@ -76,6 +76,7 @@ from typing import Literal
 import numpy as np
 
 from ..models.paper_arm import ArmParams
+from .native import PaperArmPlant
 
 __all__ = ["arm_mjcf", "MujocoPlant", "mujoco_step_time", "open_loop_torque", "MASS_FLOOR"]
 
@@ -204,7 +205,7 @@ def _set_stat(mj, m, s) -> None:
     m.stat.meaninertia = float(np.mean(np.diag(M)))
 
 
-class MujocoPlant:
+class MujocoPlant(PaperArmPlant):
     """The arm in MuJoCo, with the interface of :class:`pidac.plant.NativePlant`.
 
     ``step(tau)`` holds τ (saturated to ``arm.torque_limit``) for one sample ``dt``, i.e.
@@ -274,17 +275,6 @@ class MujocoPlant:
         self.limit = np.full(2, np.inf) if arm.torque_limit is None else np.asarray(arm.torque_limit, float)
 
     # ------------------------------------------------------------------ state
-    n = 2
-
-    @property
-    def true_model(self) -> ArmParams:
-        """The arm as it is now (with the current payload)."""
-        return self.arm
-
-    def set_payload(self, mass: float) -> None:
-        """The payload at the tip is now ``mass`` [kg]."""
-        self.set_arm(self.arm.replace(mp=float(mass)))
-
     def reset(self, q0=(0.0, 0.0), dq0=(0.0, 0.0), t0: float = 0.0) -> None:
         self._mj.mj_resetData(self.model, self.data)
         self.data.qpos[:] = q0

@@ -59,7 +59,25 @@ def rk4_advance(J, arm, fmode, eps, x, tau1, tau2, h, nsub):
         x[3] = v2 + s * (k1v2 + 2.0 * k2v2 + 2.0 * k3v2 + k4v2)
 
 
-class NativePlant:
+class PaperArmPlant:
+    """What the paper arm's plants share: 2 joints, the arm as it is now, payload changes."""
+    n = 2
+    arm: ArmParams
+
+    @property
+    def true_model(self) -> ArmParams:
+        """The arm as it is now (with the current payload)."""
+        return self.arm
+
+    def set_payload(self, mass: float) -> None:
+        """The payload at the tip is now ``mass`` [kg]."""
+        self.set_arm(self.arm.replace(mp=float(mass)))
+
+    def set_arm(self, arm: ArmParams) -> None:
+        raise NotImplementedError
+
+
+class NativePlant(PaperArmPlant):
     """The paper's arm integrated by fixed-step RK4 under zero-order-hold torque."""
 
     def __init__(self, arm: ArmParams, *, dt: float = 2e-3, substeps: int = 20,
@@ -85,17 +103,6 @@ class NativePlant:
         self.J = arm.base_params()
         self.armature = arm.armature
         self.limit = np.full(2, np.inf) if arm.torque_limit is None else np.asarray(arm.torque_limit, float)
-
-    n = 2
-
-    @property
-    def true_model(self) -> ArmParams:
-        """The arm as it is now (with the current payload)."""
-        return self.arm
-
-    def set_payload(self, mass: float) -> None:
-        """The payload at the tip is now ``mass`` [kg]."""
-        self.set_arm(self.arm.replace(mp=float(mass)))
 
     def reset(self, q0=(0.0, 0.0), dq0=(0.0, 0.0), t0: float = 0.0) -> None:
         self.x[:2] = q0

@@ -17,13 +17,8 @@ __all__ = ["add_parser", "run"]
 
 
 def _count(s: str) -> int:
-    try:
-        v = int(s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {s!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {s!r}")
-    return v
+    from ..cli import positive_int
+    return positive_int(s)
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
