@@ -31,8 +31,8 @@ def _loop_kernel():
     @njit
     def replay(P, S, rp, rtab, q, dt):
         """The controller alone over recorded angles, as the closed loop calls it."""
-        cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec = P
-        esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc = S
+        cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp = P
+        esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc, dz = S
         ref = np.zeros((3, 2))
         qs = np.zeros(2)
         out = np.zeros(2)
@@ -42,8 +42,8 @@ def _loop_kernel():
             reference_into(rp, rtab, t, ref)
             qs[0] = q[k, 0]
             qs[1] = q[k, 1]
-            f |= paper_step_arrays(cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, esds, sigma, Pc, rls_w, svf,
-                                   id_ms, ms, wk, regs, M, psc, qs, t, ref, out)
+            f |= paper_step_arrays(cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp, esds, sigma, Pc, rls_w,
+                                   svf, id_ms, ms, wk, regs, M, psc, dz, qs, t, ref, out)
         return f
     return replay
 

@@ -14,7 +14,12 @@ from dataclasses import dataclass
 
 from ..blocks.encoder import PAPER_RESOLUTION, EncoderParams
 from ..blocks.esds import ESDSParams
+import numpy as np
+
+from ..blocks.backward_difference import BackwardDifferenceParams
 from ..blocks.dac import LPF_POSITIONS, MEMORIES
+from ..blocks.kalman import KalmanParams
+from ..blocks.levant import LevantParams
 from ..blocks.filters import LowPassParams
 from ..blocks.online_id import IdentificationConfig
 from ..blocks.pid import PIDParams
@@ -23,6 +28,7 @@ from ..params import check, param
 __all__ = ["ControllerConfig", "IdentificationConfig", "KINDS", "MASS_SOURCES", "FALLBACKS", "FEEDFORWARDS"]
 
 KINDS = ("pid", "pidac")
+DIFFERENTIATORS = ("esds", "levant", "backward-difference", "kalman")
 MASS_SOURCES = ("nominal", "estimate", "oracle", "zero", "scaled-true")
 FALLBACKS = ("none", "projection", "nominal")
 FEEDFORWARDS = ("none", "gravity", "gravity+friction")
@@ -69,6 +75,21 @@ class ControllerConfig:
                                         unit="rad/s (stage 2: rad/s²)", gt=0, le=1e9, source=_T2)
     esds_method: str = param("euler", doc="ESDS discretization", choices=("euler", "semi-implicit"))
     esds_substeps: int = param(1, doc="ESDS sub-steps per sample", ge=1, le=1000)
+    differentiator: str = param("esds", doc="velocity and acceleration from the encoder: the ESDS twice "
+                                "(the paper), Levant's robust exact differentiator, a backward difference "
+                                "with a low-pass, or a constant-acceleration Kalman filter (not in the paper)",
+                                choices=DIFFERENTIATORS, source="Eq. 2-3 (ESDS)")
+    levant_order: int = param(2, doc="Levant: differentiator order", ge=2, le=5, source="Levant 2003")
+    levant_lipschitz: float = param(1e3, doc="Levant: Lipschitz bound L of the order-th derivative",
+                                    unit="rad/s^(order+1)", gt=0, le=1e12)
+    levant_method: str = param("implicit", doc="Levant: discretization", choices=("explicit", "implicit"))
+    bd_order: int = param(2, doc="backward difference: order of its Butterworth low-pass", ge=1, le=2)
+    bd_cutoff_hz: float = param(89.7, doc="backward difference: low-pass cut-off (default: the ESDS's "
+                                "phase at 5 Hz matched)", unit="Hz", gt=0, le=249)
+    kalman_q: float = param(3.53e-4, doc="Kalman: jerk spectral density (default r·31⁶: the ESDS's phase "
+                            "at 5 Hz matched)", unit="rad²/s⁵", gt=0, le=1e12)
+    kalman_r: float | None = param(None, doc="Kalman: measurement variance; None = the encoder's "
+                                   "quantization res²/12", unit="rad²", gt=0)
     model_payload: float | None = param(None, doc="payload the controller's model assumes; None: the "
                                         "initial one", unit="kg", ge=0, le=100)
     model_rotor_inertia: str | tuple[float, ...] = param(
@@ -139,6 +160,17 @@ class ControllerConfig:
             ur2, s, phi = (tuple(v) for v in tab)
         return ESDSParams(ur2=ur2, s=s, phi=phi, dt=dt, substeps=self.esds_substeps,
                           method=self.esds_method)
+
+    def differentiator_pack(self, dt: float) -> np.ndarray:
+        """The pack of the chosen non-ESDS differentiator (empty for the ESDS)."""
+        if self.differentiator == "levant":
+            return LevantParams(self.levant_order, self.levant_lipschitz, dt, self.levant_method).pack()
+        if self.differentiator == "backward-difference":
+            return BackwardDifferenceParams(self.bd_order, self.bd_cutoff_hz, dt).pack()
+        if self.differentiator == "kalman":
+            r = self.kalman_r if self.kalman_r is not None else max(self.encoder_resolution, 1e-9) ** 2 / 12
+            return KalmanParams(q=self.kalman_q, r=r, dt=dt).pack()
+        return np.zeros(0)
 
     def lpf_params(self, dt: float) -> LowPassParams:
         return LowPassParams(self.lpf_cutoff_hz, dt)

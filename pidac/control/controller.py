@@ -58,7 +58,8 @@ def pack_params(cfg: ControllerConfig, model, dt: float) -> CtlParams:
     A, B = cfg.identification.svf(dt).matrices()
     return CtlParams(cfg=pack_config(cfg), idc=cfg.identification.pack(), esds_v=cfg.esds_params(1, dt).pack(n),
                      esds_a=cfg.esds_params(2, dt).pack(n), pid=cfg.pid_params(dt).pack(n),
-                     lpf=cfg.lpf_params(dt).pack(), svf=np.vstack([A, B]), pvec=pvec, jvec=jvec)
+                     lpf=cfg.lpf_params(dt).pack(), svf=np.vstack([A, B]), pvec=pvec, jvec=jvec,
+                     dif=cfg.differentiator_pack(dt))
 
 
 class Controller:
@@ -200,8 +201,8 @@ class Controller:
         P, S, model = self.params, self.state, self.model
         svf_on = P.idc[I.SIGNALS] != 0.0
         wk, Lam = S.work, S.regs[RG.LAM]
-        flags, ok, just_started = sense(P.cfg, svf_on, P.esds_v, P.esds_a, S.esds[0], S.esds[1], S.misc, wk,
-                                        S.svf, q, ref, out)
+        flags, ok, just_started = sense(P.cfg, svf_on, P.esds_v, P.esds_a, S.esds[0], S.esds[1], P.dif, S.dif,
+                                        S.misc, wk, S.svf, q, ref, out)
         if not ok:
             return int(flags)
         if P.idc[I.ENABLED] != 0.0:

@@ -27,7 +27,7 @@ __all__ = ["CtlParams", "CtlState", "C", "W", "MISC", "PV", "JV", "RG", "PS", "p
 # Scalar options the kernels read, in this order (all from ControllerConfig).
 _SCALARS = ("kind", "mass_matrix", "mass_scale", "mhat_fallback", "memory", "lpf_position",
             "feedforward", "glitch_threshold", "glitch_resync", "angle_limit", "encoder_resolution",
-            "encoder_rounding", "feedforward_at")
+            "encoder_rounding", "feedforward_at", "differentiator")
 #: indices into ``cfg``
 C = enum.IntEnum("C", [(k.upper(), i) for i, k in enumerate(_SCALARS)])
 #: rows of the (len(W), n) per-joint array ``work``: signals of the sample, the blocks' per-joint
@@ -63,6 +63,7 @@ class CtlParams(NamedTuple):
     pvec: np.ndarray       # (len(PV), p): nominal σ, σ0 (restart value), ∂σ/∂m of the payload, friction mask
     jvec: np.ndarray       # (len(JV), n): known rotor inertia [kg m²], torque limit [N m] (inf: none),
                            # index in σ of each joint's viscous and Coulomb coefficient
+    dif: np.ndarray        # the pack of a differentiator other than the ESDS (else empty)
 
 
 class CtlState(NamedTuple):
@@ -80,6 +81,7 @@ class CtlState(NamedTuple):
     regs: np.ndarray       # (len(RG), n, p): Λ of this sample, static columns at θ_m and filtered
     M: np.ndarray          # (n, n) M for the DAC term
     psc: np.ndarray        # (len(PS), p): scratch, and the true σ the oracle mass options see
+    dif: np.ndarray        # (2n, 6): a non-ESDS differentiator's state (rows 0..n-1) and output
 
 
 def pack_config(cfg: ControllerConfig) -> np.ndarray:
@@ -100,7 +102,7 @@ def fresh_state(n: int, p: int, sigma0: np.ndarray, p0: float) -> CtlState:
     return CtlState(esds=z((2, 2 * n)), sigma=np.array(sigma0, dtype=float), P=p0 * np.eye(p),
                     rls_w=z((2 * p + n + 1, n)), svf=z((2 * n + n * p, 4)), id_ms=z(len(ID_STATE)),
                     misc=z(len(MISC)), work=z((len(W), n)), regs=z((len(RG), n, p)), M=z((n, n)),
-                    psc=z((len(PS), p)))
+                    psc=z((len(PS), p)), dif=z((2 * n, 6)))
 
 
 def flatten(tup):

@@ -100,13 +100,14 @@ def _feedforward(cfg, jvec, sigma, wk, ref):
 
 
 @njit(inline="always")
-def paper_step_arrays(cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec,
-                      esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc, q_sensor, t, ref, tau_out):
+def paper_step_arrays(cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp,
+                      esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc, dz, q_sensor, t, ref, tau_out):
     """:func:`paper_step` on the fields of CtlParams and CtlState, in order: what a compiled
     loop calls after unpacking the two tuples once (passing a tuple costs a reference-count
     update per member)."""
     svf_on = idc[I.SIGNALS] != 0.0
-    flags, ok, just_started = sense(cfg, svf_on, pv, pa, esds[0], esds[1], ms, wk, svf, q_sensor, ref, tau_out)
+    flags, ok, just_started = sense(cfg, svf_on, pv, pa, esds[0], esds[1], dp, dz, ms, wk, svf, q_sensor, ref,
+                                    tau_out)
     if not ok:
         return flags
     if idc[I.ENABLED] != 0.0:
@@ -141,10 +142,10 @@ def paper_step(P, S, q_sensor, t, ref, tau_out):
 
     Writes the torque command into tau_out (2,) and returns the fault bits of this sample.
     """
-    cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec = P
-    esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc = S
-    return paper_step_arrays(cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, esds, sigma, Pc, rls_w, svf,
-                             id_ms, ms, wk, regs, M, psc, q_sensor, t, ref, tau_out)
+    cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp = P
+    esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc, dz = S
+    return paper_step_arrays(cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp, esds, sigma, Pc, rls_w, svf,
+                             id_ms, ms, wk, regs, M, psc, dz, q_sensor, t, ref, tau_out)
 
 
 @njit
@@ -158,7 +159,8 @@ def paper_step_flat(pb, lp, sb, ls, dims, rp, rtab, q_sensor, t, tau_out):
     return paper_step_arrays(
         pb[lp[0]:lp[1]], pb[lp[1]:lp[2]], pb[lp[2]:lp[3]], pb[lp[3]:lp[4]], pb[lp[4]:lp[5]], pb[lp[5]:lp[6]],
         pb[lp[6]:lp[7]].reshape((5, 4)), pb[lp[7]:lp[8]].reshape((4, p)), pb[lp[8]:lp[9]].reshape((4, n)),
+        pb[lp[9]:lp[10]],
         sb[ls[0]:ls[1]].reshape((2, 2 * n)), sb[ls[1]:ls[2]], sb[ls[2]:ls[3]].reshape((p, p)),
         sb[ls[3]:ls[4]].reshape((2 * p + n + 1, n)), sb[ls[4]:ls[5]].reshape((nsv, 4)), sb[ls[5]:ls[6]],
         sb[ls[6]:ls[7]], wk, sb[ls[8]:ls[9]].reshape((3, n, p)), sb[ls[9]:ls[10]].reshape((n, n)),
-        sb[ls[10]:ls[11]].reshape((2, p)), q_sensor, t, ref, tau_out)
+        sb[ls[10]:ls[11]].reshape((2, p)), sb[ls[11]:ls[12]].reshape((2 * n, 6)), q_sensor, t, ref, tau_out)

@@ -15,7 +15,10 @@ in :class:`pidac.control.controller.Controller`) and the rest is here:
      a flag (the blocks are not fed the bad value). After ``glitch_resync`` consecutive jumps
      that agree with each other (a new level inside the range), the level is accepted (flag
      ``RESYNC``) and the differentiators restart there: a frozen encoder that thaws is a real jump.
-  3. ESDS twice: θ̇_e = x2 of stage 1 fed θ_m; θ̈_e = x2 of stage 2 fed θ̇_e   (Eq. 2-3)
+  3. ESDS twice: θ̇_e = x2 of stage 1 fed θ_m; θ̈_e = x2 of stage 2 fed θ̇_e   (Eq. 2-3);
+     or, with ``differentiator``, Levant's robust exact differentiator, a backward difference with
+     a low-pass, or a Kalman filter on a constant-acceleration model (pidac.blocks.levant,
+     backward_difference, kalman)
   4. e = θ_d - θ_m, ė = θ̇_d - θ̇_e
 :func:`identification_signals`
   Λ's inputs: (θ_m, θ̇_e, θ̈_e) as the paper, or the 4th-order state-variable filter F on θ_m
@@ -34,10 +37,13 @@ from __future__ import annotations
 import math
 
 from .._jit import njit
+from ..blocks.backward_difference import bd_reset, bd_step
 from ..blocks.dac import dac_compose
 from ..blocks.encoder import quantize_into
 from ..blocks.esds import esds_reset, esds_step
 from ..blocks.filters import lpf_step, svf_reset, svf_step
+from ..blocks.kalman import kalman_reset, kalman_step
+from ..blocks.levant import levant_reset, levant_step
 from ..blocks.pid import pid_step
 from .layout import MISC, C, W
 
@@ -47,11 +53,12 @@ _NONFINITE_INPUT, _GLITCH, _SATURATED, _NONFINITE_OUTPUT, _RESYNC = 1, 2, 8, 16,
 
 
 @njit(inline="always")
-def sense(cfg, svf_on, pv, pa, xv, xa, ms, wk, svf, q_sensor, ref, tau_out):
+def sense(cfg, svf_on, pv, pa, xv, xa, dp, dz, ms, wk, svf, q_sensor, ref, tau_out):
     """Steps 1-4; returns (flags, ok, just_started). When not ok, tau_out holds τ(k-1).
 
-    cfg: the packed options; pv, pa / xv, xa: ESDS stage 1, 2 parameters / states; ms: misc
-    scalars; wk: the per-joint rows; svf: the filter channels (reset at the start when svf_on).
+    cfg: the packed options; pv, pa / xv, xa: ESDS stage 1, 2 parameters / states; dp, dz: the
+    pack and state (2n, 6) of another differentiator (``differentiator``); ms: misc scalars;
+    wk: the per-joint rows; svf: the filter channels (reset at the start when svf_on).
     """
     n = q_sensor.shape[0]
     flags = 0
@@ -99,23 +106,58 @@ def sense(cfg, svf_on, pv, pa, xv, xa, ms, wk, svf, q_sensor, ref, tau_out):
     ms[MISC.N_GLITCH] = 0.0
     just_started = ms[MISC.INIT] == 0.0
     e, de = wk[W.E], wk[W.DE]
+    kind = int(cfg[C.DIFFERENTIATOR])
     if just_started:
         for j in range(n):
             e[j] = 0.0
-        esds_reset(xv, qm, e)
-        esds_reset(xa, e, e)
+        if kind == 0:
+            esds_reset(xv, qm, e)
+            esds_reset(xa, e, e)
+        else:
+            _other_reset(kind, dz[0:n], qm)
         ms[MISC.INIT] = 1.0
         if svf_on:
             svf_reset(svf[0:n], qm)
     for j in range(n):
         q_prev[j] = qm[j]
     vel, acc = wk[W.VEL], wk[W.ACC]
-    esds_step(pv, xv, qm, vel)
-    esds_step(pa, xa, vel, acc)
+    if kind == 0:
+        esds_step(pv, xv, qm, vel)
+        esds_step(pa, xa, vel, acc)
+    else:
+        _other_step(kind, dp, dz, qm, vel, acc)
     for j in range(n):
         e[j] = ref[0, j] - qm[j]
         de[j] = ref[1, j] - vel[j]
     return flags, True, just_started
+
+
+@njit
+def _other_reset(kind, z, qm):
+    """Start a non-ESDS differentiator at rest on the first reading."""
+    if kind == 1:
+        levant_reset(z, qm)
+    elif kind == 2:
+        bd_reset(z, qm)
+    else:
+        kalman_reset(z, qm)
+
+
+@njit
+def _other_step(kind, dp, dz, qm, vel, acc):
+    """θ̇_e, θ̈_e from Levant's differentiator (1), a backward difference (2) or a Kalman filter (3)."""
+    n = qm.shape[0]
+    z = dz[0:n]
+    if kind == 1:
+        out = dz[n:2 * n]
+        levant_step(dp, z, qm, out)
+        for j in range(n):
+            vel[j] = out[j, 1]
+            acc[j] = out[j, 2]
+    elif kind == 2:
+        bd_step(dp, z, qm, vel, acc)
+    else:
+        kalman_step(dp, z, qm, vel, acc)
 
 
 @njit(inline="always")

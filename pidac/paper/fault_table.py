@@ -134,7 +134,8 @@ def fault_rows(t_end: float = 15.0, seeds: int = 3, *, controllers=None, faults=
         names = ["none"] + names
     rows = []
     for ctrl, base_name in ctrls.items():
-        base = load_scenario(base_name)
+        base = base_name if isinstance(base_name, Scenario) else load_scenario(base_name)
+        base_name = base.name if isinstance(base_name, Scenario) else base_name
         ref = None
         for name in names:
             f = _BY_NAME[name]

@@ -351,6 +351,9 @@ def _sections_analysis(tmp, t_end, seeds, progress) -> list[str]:
     out.append(tuned_section(["fig7-pidac-vertical-tuned", "fig8-pidac-si-vertical-tuned"], seeds=seeds)["markdown"])
     progress("differentiators compared")
     out.append(differentiator_section(tmp))
+    from .differentiators import closed_loop_section
+    progress("differentiators in the closed loop")
+    out.append(closed_loop_section(t_end, seeds=min(seeds, 3))["markdown"])
     return out
 
 

@@ -94,8 +94,8 @@ def run_compiled(P, S, L, rp, rtab, fp, rnd, ev_t, ev_sigma, arm, lim, fmode, ep
     (samples done, diverged). ev_t (n_ev,), ev_sigma (n_ev + 1, 9): the true J before the
     first event and after each one; x = [θ, θ̇] is advanced in place; ``mon.st`` empty: no checks."""
     n = 2
-    cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec = P
-    esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc = S
+    cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp = P
+    esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc, dz = S
     sig_true = psc[PS.TRUE]
     ev = L.ipos
     n_ev = ev_t.shape[0]
@@ -115,8 +115,8 @@ def run_compiled(P, S, L, rp, rtab, fp, rnd, ev_t, ev_sigma, arm, lim, fmode, ep
             for j in range(n):
                 L.cmd[j] = L.last_cmd[j]
         else:
-            flags = paper_step_arrays(cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, esds, sigma, Pc, rls_w,
-                                      svf, id_ms, ms, wk, regs, M, psc, L.qs, t, L.ref, L.cmd)
+            flags = paper_step_arrays(cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp, esds, sigma, Pc,
+                                      rls_w, svf, id_ms, ms, wk, regs, M, psc, dz, L.qs, t, L.ref, L.cmd)
         for j in range(n):
             L.last_cmd[j] = L.cmd[j]
         actuator_delay(fp, L.ring, ev[0:1], L.cmd, L.tau)
