@@ -115,6 +115,32 @@ class SoakResult:
         return asdict(self)
 
 
+def _verdict(windows, t_tot, chunk, settle, growth_factor, error_bound, nj, div, st, emax, eig_min) -> dict:
+    """The soak's checks (module doc) from the monitor's state ``st``, the per-joint max |e|
+    ``emax`` [rad], the smallest eigenvalue of P seen and the per-chunk ``windows`` ([t_end s,
+    max |e| per joint rad, ...]); growth: the window maxima after ``settle`` [s] in the first
+    quarter of the run ``t_tot`` [s] against the last quarter (only when t_tot >= 4 settle)."""
+    W = np.array(windows)
+    t_w = W[:, 0]
+    early = W[(t_w > settle) & (t_w <= max(settle + chunk, 0.25 * t_tot) + 1e-9), 1:1 + nj]
+    late = W[t_w > 0.75 * t_tot + 1e-9, 1:1 + nj]
+    early_max = early.max(axis=0).tolist() if early.size else [math.nan] * nj
+    late_max = late.max(axis=0).tolist() if late.size else [math.nan] * nj
+    if early.size and late.size and t_tot >= 4 * settle:
+        growing = not all(lv <= growth_factor * ev_ for lv, ev_ in zip(late_max, early_max))
+    else:
+        growing = False                 # too short to tell; reported as not growing
+    return {
+        "no_divergence": not div,
+        "finite": st["nonfinite"] == 0,
+        "p_symmetric": st["asym"] == 0.0,
+        "p_positive_definite": st["pdfail"] == 0 and eig_min > 0,
+        "error_bounded": (not div) and all(v <= error_bound for v in emax),
+        "error_not_growing": (not div) and not growing,
+        "early_window_max": early_max, "late_window_max": late_max,
+    }
+
+
 def run_checked(scenario: Scenario | str = SOAK_SCENARIO, *, t_end: float, chunk: float = 5.0,
                 error_bound: float = 0.1, growth_factor: float = 2.0, settle: float = 15.0,
                 seed: int | None = None, keep_state: bool = False) -> SoakResult:
@@ -158,28 +184,9 @@ def run_checked(scenario: Scenario | str = SOAK_SCENARIO, *, t_end: float, chunk
     done, div = ex.done, ex.diverged
     nsamp = int(st["n"])
     rms = [math.sqrt(v / nsamp) if nsamp else math.nan for v in mon.esq]
-    # error growth: window maxima after `settle`, first vs last quarter of the run
-    nj = ctl.n
-    W = np.array(windows)
-    t_w = W[:, 0]
     t_tot = done * s.dt
-    early = W[(t_w > settle) & (t_w <= max(settle + chunk, 0.25 * t_tot) + 1e-9), 1:1 + nj]
-    late = W[t_w > 0.75 * t_tot + 1e-9, 1:1 + nj]
-    early_max = early.max(axis=0).tolist() if early.size else [math.nan] * nj
-    late_max = late.max(axis=0).tolist() if late.size else [math.nan] * nj
-    if early.size and late.size and t_tot >= 4 * settle:
-        growing = not all(lv <= growth_factor * ev_ for lv, ev_ in zip(late_max, early_max))
-    else:
-        growing = False                 # too short to tell; reported as not growing
-    checks = {
-        "no_divergence": not div,
-        "finite": st["nonfinite"] == 0,
-        "p_symmetric": st["asym"] == 0.0,
-        "p_positive_definite": st["pdfail"] == 0 and eig_min > 0,
-        "error_bounded": (not div) and all(v <= error_bound for v in mon.emax),
-        "error_not_growing": (not div) and not growing,
-        "early_window_max": early_max, "late_window_max": late_max,
-    }
+    checks = _verdict(windows, t_tot, chunk, settle, growth_factor, error_bound, ctl.n, div, st,
+                      mon.emax, eig_min)
     ok = all(v for k_, v in checks.items() if not k_.endswith("window_max"))
     n_ev = int(ex.loop.ipos[1])
     res = SoakResult(

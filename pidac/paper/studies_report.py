@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from ..sim.metrics import rms_norm
-from .studies import (
+from .study_runs import (
     IMPROVED,
     IMPROVED_MHAT,
     LC_THRESHOLD,
@@ -64,7 +64,7 @@ def _lc_text(lcs) -> str:
 
 
 def _reset_text(rs) -> str:
-    """Covariance resets of a run list (tuples of ``studies._resets``) in words."""
+    """Covariance resets of a run list (tuples of ``study_runs._resets``) in words."""
     at = [a for a, _, _ in rs]
     return (f"{sum(1 for a in at if a == 1)}/{len(rs)} once at the change; false alarms before: "
             f"{sum(b for _, b, _ in rs)}; later: {sum(c for _, _, c in rs)}")
