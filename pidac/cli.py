@@ -172,6 +172,8 @@ def _dispatch(a) -> int:
 
 
 def main(argv=None) -> int:
+    """The ``pidac`` command line: parse argv, run the subcommand; returns the exit status (2 with one
+    ``pidac: error:`` line on bad input)."""
     try:
         from pydantic import ValidationError
 

@@ -34,6 +34,7 @@ class Design:
 
     @property
     def esds_ur2(self) -> tuple:
+        """UR² per ESDS stage (rad/s², Eq. 2), from the boundary-layer gain K = UR²/φ: UR² = K·φ."""
         return tuple(float(k * p) for k, p in zip(self.esds_k, self.esds_phi))
 
     def controller_keys(self) -> dict:

@@ -109,6 +109,7 @@ class SampledLoop:
 
     @property
     def n(self) -> int:
+        """Number of joints n of the linearized loop."""
         return self.q.shape[0]
 
     def loop_response(self, w: np.ndarray) -> np.ndarray:

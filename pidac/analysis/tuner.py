@@ -122,6 +122,9 @@ class Problem:
         return (max(p1, 1e-9), max(p2, 1e-9))
 
     def evaluate(self, d: Design) -> Evaluation:
+        """The :class:`Evaluation` of design d over every checked loop: margins, noise gain, predicted RMS
+        (rad) and the constraint violation (0 when feasible); a design without a stable ESDS φ gets
+        violation ≥ 1e3."""
         c, n = self.cons, self.base.n
         bad = Evaluation(False, 1e3, math.inf, (math.inf,) * n, -math.inf, -math.inf, 0.0, math.inf, math.inf,
                          d.esds_phi)

@@ -131,6 +131,8 @@ def _rows(r: dict, quick: bool) -> list[dict]:
 
 
 def format_table(rows: list[dict], r: dict | None = None) -> str:
+    """The bench rows as a fixed-width text table: figure, median, target, met, the paper's number, ratio or
+    note."""
     head = ("figure", "median", "target", "met", "paper", "ratio / note")
     lines = [[row["figure"], _f(row["value"], " " + row["unit"] if row["unit"] else ""),
               row["target"] or "", "" if row["ok"] is None else ("yes" if row["ok"] else "NO"),

@@ -70,6 +70,8 @@ def counts_in_child(ns=(100, 7500)) -> dict:
 
 
 def measure(quick: bool = False) -> dict:
+    """Run this benchmark (shorter with ``quick``) and return its figures as a JSON-friendly dict; the keys
+    name their units (``_s``, ``_us``)."""
     c = counts_in_child()
     short, long_ = c[min(c)], c[max(c)]
     return {
@@ -84,6 +86,7 @@ def measure(quick: bool = False) -> dict:
 
 
 def main(argv=None):
+    """Run this benchmark standalone (``--quick``, ``--json FILE``) and print its figures."""
     standalone(lambda quick: measure(quick), __doc__, argv)
 
 

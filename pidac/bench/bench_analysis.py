@@ -14,6 +14,8 @@ from pidac.bench._common import interleaved, standalone
 
 
 def measure(quick: bool) -> dict:
+    """Run this benchmark (shorter with ``quick``) and return its figures as a JSON-friendly dict; the keys
+    name their units (``_s``, ``_us``)."""
     from pidac.analysis.analyze import analyze
     from pidac.sim.scenario import load_scenario
     working = load_scenario("fig7-pidac-vertical")
@@ -29,6 +31,7 @@ def measure(quick: bool) -> dict:
 
 
 def main(argv=None):
+    """Run this benchmark standalone (``--quick``, ``--json FILE``) and print its figures."""
     standalone(lambda quick: measure(quick), __doc__, argv)
 
 

@@ -32,6 +32,8 @@ def _run(cache: str, out: str, figures: bool) -> float:
 
 
 def measure(quick: bool = False) -> dict:
+    """Run this benchmark (shorter with ``quick``) and return its figures as a JSON-friendly dict; the keys
+    name their units (``_s``, ``_us``)."""
     with tempfile.TemporaryDirectory(prefix="pidac-bench-") as tmp:
         cache = os.path.join(tmp, "numba-cache")
         os.makedirs(cache)
@@ -45,6 +47,7 @@ def measure(quick: bool = False) -> dict:
 
 
 def main(argv=None):
+    """Run this benchmark standalone (``--quick``, ``--json FILE``) and print its figures."""
     standalone(lambda quick: measure(quick), __doc__, argv)
 
 

@@ -69,6 +69,8 @@ def _prepared_loop(sc):
 
 
 def measure(quick: bool = False) -> dict:
+    """Run this benchmark (shorter with ``quick``) and return its figures as a JSON-friendly dict; the keys
+    name their units (``_s``, ``_us``)."""
     import pidac
     from pidac.plants.mujoco import mujoco_step_time
     from pidac.sim.scenario import load_scenario
@@ -127,6 +129,7 @@ def measure(quick: bool = False) -> dict:
 
 
 def main(argv=None):
+    """Run this benchmark standalone (``--quick``, ``--json FILE``) and print its figures."""
     standalone(lambda quick: measure(quick), __doc__, argv)
 
 

@@ -73,6 +73,8 @@ def hardware_scaling(k: int, t_end: float) -> dict:
 
 
 def measure(quick: bool = False, progress: bool = False) -> dict:
+    """Run this benchmark (shorter with ``quick``) and return its figures as a JSON-friendly dict; the keys
+    name their units (``_s``, ``_us``)."""
     from pidac.sim.batch import default_workers
     workers = default_workers()
     if quick:
@@ -102,6 +104,7 @@ def measure(quick: bool = False, progress: bool = False) -> dict:
 
 
 def main(argv=None):
+    """Run this benchmark standalone (``--quick``, ``--json FILE``) and print its figures."""
     standalone(lambda quick: measure(quick, progress=True), __doc__, argv)
 
 

@@ -60,6 +60,8 @@ def _loop_kernel():
 
 
 def measure(quick: bool = False) -> dict:
+    """Run this benchmark (shorter with ``quick``) and return its figures as a JSON-friendly dict; the keys
+    name their units (``_s``, ``_us``)."""
     from pidac.blocks.rls import RLS, offline_least_squares
     n = 1500 if quick else 7500
     reps = 7 if quick else 41
@@ -120,6 +122,7 @@ def measure(quick: bool = False) -> dict:
 
 
 def main(argv=None):
+    """Run this benchmark standalone (``--quick``, ``--json FILE``) and print its figures."""
     standalone(lambda quick: measure(quick), __doc__, argv)
 
 

@@ -134,6 +134,7 @@ def measure(quick: bool = False) -> dict:
 
 
 def main(argv=None):
+    """Run this benchmark standalone (``--quick``, ``--json FILE``) and print its figures."""
     standalone(measure, __doc__, argv)
 
 

@@ -91,6 +91,8 @@ def _pd_law_us(model, reps: int = 2000) -> float:
 
 
 def measure(quick: bool = False) -> dict:
+    """Run this benchmark (shorter with ``quick``) and return its figures as a JSON-friendly dict; the keys
+    name their units (``_s``, ``_us``)."""
     from pidac.models.robots import robot
     from pidac.plants.mujoco_urdf import MujocoUrdfPlant
     from pidac.plants.pinocchio import PinocchioPlant
@@ -121,6 +123,7 @@ def measure(quick: bool = False) -> dict:
 
 
 def main(argv=None):
+    """Run this benchmark standalone (``--quick``, ``--json FILE``) and print its figures."""
     standalone(lambda quick: measure(quick), __doc__, argv)
 
 

@@ -83,6 +83,7 @@ class BackwardDifferenceParams:
         return np.pad(b, (0, 3 - b.size)), np.pad(a, (0, 3 - a.size))
 
     def pack(self) -> np.ndarray:
+        """The kernel's parameter array [T, b0, b1, b2, a1, a2] (the filter of :meth:`coefficients`)."""
         b, a = self.coefficients()
         return np.array([self.dt, b[0], b[1], b[2], a[1], a[2]])
 
@@ -97,9 +98,11 @@ class BackwardDifference:
         self._y, self._v, self._a = np.zeros(n), np.zeros(n), np.zeros(n)
 
     def reset(self, y0=0.0) -> None:
+        """Start at rest at y0 (rad): the history holds y0, so the first velocity is 0."""
         bd_reset(self.x, np.broadcast_to(np.asarray(y0, float), (self.n,)).copy())
 
     def step(self, y):
+        """One sample: y (rad, n) in; returns the filtered (velocity rad/s, acceleration rad/s²)."""
         self._y[:] = y
         bd_step(self.p, self.x, self._y, self._v, self._a)
         return self._v.copy(), self._a.copy()

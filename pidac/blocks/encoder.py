@@ -50,6 +50,8 @@ class Encoder:
         self._floor = params.mode == "floor"
 
     def read(self, q) -> np.ndarray:
+        """The encoder reading of the true angles q (rad): quantized to the resolution (2π/4000 rad in the
+        paper), rounded or floored."""
         q = np.asarray(q, dtype=float)
         out = np.empty_like(q)
         quantize_into(q, self.params.resolution, self._floor, out)

@@ -103,6 +103,8 @@ class ESDSParams:
             raise ValueError(f"unknown ESDS method {self.method!r}; choose from {sorted(ESDS_METHODS)}")
 
     def pack(self, n: int) -> np.ndarray:
+        """The kernel's parameter array for n channels: [T, substeps, method, UR²_0.., S_0.., φ_0..] (module
+        docstring)."""
         return np.concatenate(([self.dt, float(self.substeps), float(ESDS_METHODS[self.method])],
                                _vec(self.ur2, n, "UR²"), _vec(self.s, n, "S"), _vec(self.phi, n, "φ")))
 
@@ -125,10 +127,12 @@ class ESDS:
         self._y = np.zeros(n)
 
     def reset(self, y0=0.0, dy0=0.0) -> None:
+        """Start without a kick: x1 = y0 (rad), x2 = dy0 (rad/s), per channel."""
         esds_reset(self.x, np.broadcast_to(np.asarray(y0, float), (self.n,)).copy(),
                    np.broadcast_to(np.asarray(dy0, float), (self.n,)).copy())
 
     def step(self, y):
+        """One sample of Eq. 2-3: y (n) in; returns (x1, x2), the smoothed signal and its derivative."""
         self._y[:] = y
         esds_step(self.p, self.x, self._y, self._out)
         return self.x[:self.n].copy(), self._out.copy()
@@ -142,6 +146,7 @@ class CascadeESDS:
         self.a = ESDS(params=stage2, n=n)
 
     def reset(self, q0=0.0) -> None:
+        """Start at rest at q0 (rad): stage 1 at (q0, 0), stage 2 at (0, 0)."""
         self.v.reset(q0)
         self.a.reset(0.0)
 

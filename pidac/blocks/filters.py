@@ -67,6 +67,7 @@ class LowPassParams:
         return b / a[0], a / a[0]
 
     def pack(self) -> np.ndarray:
+        """The kernel's parameter array [b0, b1, a1] of the discretized first-order filter."""
         b, a = self.coefficients()
         return np.array([b[0], b[1], a[1]])
 
@@ -82,9 +83,11 @@ class LowPass:
         self._y = np.zeros(n)
 
     def reset(self, u0=0.0) -> None:
+        """Start in steady state at the input u0 (the output equals u0)."""
         lpf_reset(self.p, self.z, np.broadcast_to(np.asarray(u0, float), (self.n,)).copy())
 
     def step(self, u) -> np.ndarray:
+        """One sample: u (n) in; returns the filtered output y (n), same units as u."""
         self._u[:] = u
         lpf_step(self.p, self.z, self._u, self._y)
         return self._y.copy()
@@ -154,9 +157,11 @@ class SVF:
         self._u = np.zeros(n)
 
     def reset(self, u0=0.0) -> None:
+        """Start in steady state at u0: the filtered value u0 and every derivative 0."""
         svf_reset(self.z, np.broadcast_to(np.asarray(u0, float), (self.n,)).copy())
 
     def step(self, u) -> np.ndarray:
+        """One sample: u (n) in; returns the filter state (the filtered u and its derivatives)."""
         self._u[:] = u
         svf_step(self.Ad, self.Bd, self.z, self._u)
         return self.z.copy()

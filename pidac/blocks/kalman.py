@@ -84,6 +84,7 @@ class KalmanParams:
         return (P @ H.T / (H @ P @ H.T + R)).ravel()
 
     def pack(self) -> np.ndarray:
+        """The kernel's parameter array [T, steady-state gain ...]."""
         return np.concatenate([[self.dt], self.gain()])
 
 
@@ -97,9 +98,11 @@ class KalmanCA:
         self._y, self._v, self._a = np.zeros(n), np.zeros(n), np.zeros(n)
 
     def reset(self, y0=0.0) -> None:
+        """Start at rest at y0 (rad): angle y0, velocity and acceleration 0."""
         kalman_reset(self.x, np.broadcast_to(np.asarray(y0, float), (self.n,)).copy())
 
     def step(self, y):
+        """One sample: y (rad, n) in; returns the estimated (velocity rad/s, acceleration rad/s²)."""
         self._y[:] = y
         kalman_step(self.p, self.x, self._y, self._v, self._a)
         return self._v.copy(), self._a.copy()

@@ -159,6 +159,7 @@ class LevantParams:
             raise ValueError(f"Levant lambdas must be {self.order + 1} finite numbers > 0, got {lam}")
 
     def pack(self) -> np.ndarray:
+        """The kernel's parameter array [T, substeps, method, order, L, λ_0 ..]."""
         lam = self.lambdas if self.lambdas is not None else LAMBDAS[self.order]
         return np.array([self.dt, float(self.substeps), float(LEVANT_METHODS[self.method]), float(self.order),
                          self.lipschitz, *lam], dtype=float)
@@ -176,9 +177,11 @@ class Levant:
         self._y = np.zeros(n)
 
     def reset(self, y0=0.0) -> None:
+        """Start at rest at y0 (rad): z0 = y0, every higher derivative 0."""
         levant_reset(self.z, np.broadcast_to(np.asarray(y0, float), (self.n,)).copy())
 
     def step(self, y):
+        """One sample: y (rad, n) in; returns (velocity rad/s, acceleration rad/s², zeros for order 1)."""
         self._y[:] = y
         levant_step(self.p, self.z, self._y, self.estimates)
         acc = self.estimates[:, 2].copy() if self.params.order >= 2 else np.zeros(self.n)

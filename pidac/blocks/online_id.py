@@ -95,9 +95,11 @@ class IdentificationConfig:
 
     @property
     def trace_bound(self) -> float:
+        """The bound on trace(P) (inf when ``trace_max`` is None)."""
         return math.inf if self.trace_max is None else float(self.trace_max)
 
     def svf(self, dt: float) -> SVFParams:
+        """The state-variable filter parameters (cutoff ``svf_cutoff_hz`` Hz) for sample time dt (s)."""
         return SVFParams(self.svf_cutoff_hz, dt)
 
     def pack(self) -> np.ndarray:

@@ -81,6 +81,8 @@ class PIDParams:
                 raise ValueError(f"PID {name} must be finite, got {getattr(self, name)}")
 
     def pack(self, n: int = 2) -> np.ndarray:
+        """The kernel's parameter array for n joints: [T, integral mode, kp.., ki.., kd.., integral limit..,
+        output limit..]."""
         return np.concatenate(([self.dt, float(INTEGRAL_MODES[self.integral])],
                                _vec(self.kp, n, "kp"), _vec(self.ki, n, "ki"), _vec(self.kd, n, "kd"),
                                _vec(self.integral_limit, n, "integral_limit", True),
@@ -101,9 +103,12 @@ class PID:
         self.saturated = False
 
     def reset(self) -> None:
+        """Clear the integral."""
         self.I[:] = 0.0
 
     def step(self, e, de) -> np.ndarray:
+        """One sample: error e (rad) and its rate de (rad/s) in; returns u = Kp·e + Ki·∫e + Kd·ė (N·m), with
+        the clamps; ``saturated`` tells whether the output limit held it."""
         self._e[:] = e
         self._de[:] = de
         self.saturated = bool(pid_step(self.p, self.I, self._e, self._de, self._u))

@@ -204,6 +204,7 @@ class RLS:
 
     @property
     def sigma(self) -> np.ndarray:
+        """The current estimate σ̂ (Eq. 10), a view: do not write into it."""
         return self._sigma
 
     @sigma.setter
@@ -212,6 +213,7 @@ class RLS:
 
     @property
     def P(self) -> np.ndarray:
+        """The current covariance P (Eq. 11), a view: do not write into it."""
         return self._P
 
     @P.setter

@@ -1,1 +1,7 @@
+"""Controllers composed of the blocks: PID, PID-DAC and PID-DAC+SI (the paper's Fig. 2 and Fig. 4).
 
+:class:`pidac.control.controller.Controller` is the one a user drives (``step(q, t)`` → τ in N·m);
+:mod:`pidac.control.config` holds its options, :mod:`pidac.control.flags` the fault bits,
+:mod:`pidac.control.layout` and :mod:`pidac.control.phases` the compiled kernel's packing and phases,
+:mod:`pidac.control.laws` the baseline control laws (CTC, PD+gravity, TDC, INDI, Slotine-Li).
+"""

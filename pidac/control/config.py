@@ -126,6 +126,7 @@ class ControllerConfig:
 
     # ---- the blocks' parameter objects, derived
     def pid_params(self, dt: float) -> PIDParams:
+        """The PID block's parameters (Kp, Ki, Kd per joint, integral mode and clamp) for sample time dt (s)."""
         lim = math.inf if self.integral_limit is None else self.integral_limit
         return PIDParams(kp=self.kp, ki=self.ki, kd=self.kd, dt=dt, integral=self.integral,
                          integral_limit=lim)
@@ -141,9 +142,11 @@ class ControllerConfig:
                           method=self.esds_method)
 
     def lpf_params(self, dt: float) -> LowPassParams:
+        """The DAC path's low-pass filter parameters (``lpf_cutoff_hz`` Hz, Fig. 2) for sample time dt (s)."""
         return LowPassParams(self.lpf_cutoff_hz, dt)
 
     def encoder_params(self) -> EncoderParams:
+        """The encoder's parameters (resolution in rad, rounding)."""
         return EncoderParams(self.encoder_resolution, self.encoder_rounding)
 
     def label(self) -> str:

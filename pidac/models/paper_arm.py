@@ -174,6 +174,7 @@ class ArmParams:
         return self.replace(mp=self.mp + 1.0).base_params() - self.base_params()
 
     def with_payload(self, mass: float) -> "ArmParams":
+        """A copy with payload mass m_p = ``mass`` (kg)."""
         return self.replace(mp=float(mass))
 
     def mass_is_pd(self, sigma, q=None) -> bool:

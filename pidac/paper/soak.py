@@ -84,6 +84,7 @@ class SoakResult:
     ok: bool = False
 
     def text(self) -> str:
+        """The soak's verdict as text: one line per check, ok or FAIL."""
         c = self.checks
         mark = {True: "ok  ", False: "FAIL"}
         lines = [
@@ -112,6 +113,7 @@ class SoakResult:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
+        """The result as a JSON-friendly dict."""
         return asdict(self)
 
 

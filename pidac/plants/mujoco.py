@@ -286,6 +286,7 @@ class MujocoPlant:
         self.set_arm(self.arm.replace(mp=float(mass)))
 
     def reset(self, q0=(0.0, 0.0), dq0=(0.0, 0.0), t0: float = 0.0) -> None:
+        """Reset to angles q0 (rad), velocities dq0 (rad/s) at time t0 (s)."""
         self._mj.mj_resetData(self.model, self.data)
         self.data.qpos[:] = q0
         self.data.qvel[:] = dq0
@@ -294,10 +295,12 @@ class MujocoPlant:
 
     @property
     def q(self) -> np.ndarray:
+        """A copy of the joint angles (rad)."""
         return self.data.qpos.copy()
 
     @property
     def dq(self) -> np.ndarray:
+        """A copy of the joint velocities (rad/s)."""
         return self.data.qvel.copy()
 
     # ------------------------------------------------------------------ stepping

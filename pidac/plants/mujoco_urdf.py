@@ -205,10 +205,12 @@ class MujocoUrdfPlant:
 
     @property
     def q(self) -> np.ndarray:
+        """A copy of the actuated joints' angles (rad)."""
         return self.data.qpos[self._qadr].copy()
 
     @property
     def dq(self) -> np.ndarray:
+        """A copy of the actuated joints' velocities (rad/s)."""
         return self.data.qvel[self._dof].copy()
 
     def _passive_cb(self, m, d) -> None:

@@ -98,16 +98,19 @@ class NativePlant:
         self.set_arm(self.arm.replace(mp=float(mass)))
 
     def reset(self, q0=(0.0, 0.0), dq0=(0.0, 0.0), t0: float = 0.0) -> None:
+        """Reset to angles q0 (rad), velocities dq0 (rad/s) at time t0 (s)."""
         self.x[:2] = q0
         self.x[2:] = dq0
         self.t = float(t0)
 
     @property
     def q(self) -> np.ndarray:
+        """A copy of the joint angles (rad)."""
         return self.x[:2].copy()
 
     @property
     def dq(self) -> np.ndarray:
+        """A copy of the joint velocities (rad/s)."""
         return self.x[2:].copy()
 
     def step(self, tau) -> np.ndarray:

@@ -116,10 +116,12 @@ class PinocchioPlant:
 
     @property
     def q(self) -> np.ndarray:
+        """A copy of the joint angles (rad)."""
         return self._q.copy()
 
     @property
     def dq(self) -> np.ndarray:
+        """A copy of the joint velocities (rad/s)."""
         return self._v.copy()
 
     def _acc(self, q, v, tau):

@@ -50,6 +50,7 @@ class FaultConfig:
             raise ValueError("faults.freeze_end must not be before freeze_start")
 
     def any_random(self) -> bool:
+        """Whether any fault draws random numbers (noise, spikes, drops or jitter)."""
         return any(v > 0 for v in (self.noise_std, self.spike_prob, self.drop_prob, self.jitter))
 
 

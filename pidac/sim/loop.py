@@ -63,12 +63,15 @@ class Logs(NamedTuple):
 
 
 def new_loop_state(n: int, q0) -> LoopState:
+    """A fresh loop state for n joints starting at angles q0 (rad)."""
     z = np.zeros
     return LoopState(z((3, n)), z(n), z(n), z(n), z(n), np.array(q0, dtype=float), z((MAX_DELAY, n)),
                      z(2, dtype=np.int64))
 
 
 def new_logs(n_samples: int, stride: int, n: int, p: int, log_sigma: bool) -> Logs:
+    """Empty logs for n_samples samples kept every ``stride``-th, n joints, p parameters (σ̂ logged only if
+    ``log_sigma``)."""
     m = (n_samples + stride - 1) // stride
     return Logs(np.zeros(m), np.zeros((m, n)), np.zeros((m, n)), np.zeros((m, n)),
                 np.zeros((m if log_sigma else 0, p)), np.zeros(m, dtype=np.int64))

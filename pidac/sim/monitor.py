@@ -25,6 +25,9 @@ from ..control.flags import INPUT_FAULTS
 
 __all__ = ["Monitor", "ST", "new_monitor", "monitor_sample", "monitor_state"]
 
+#: indices of the monitor's scalar state ``st``: non-finite count and first sample, P asymmetry,
+#: P not positive definite (count, first), smallest pivot², OR of the flags, counts of saturation,
+#: input faults and M̂ not positive definite, samples seen
 ST = enum.IntEnum("ST", [(k, i) for i, k in enumerate((
     "NONFINITE", "FIRST_NONFINITE", "ASYM", "PDFAIL", "FIRST_PDFAIL", "MINPIV", "FLAGS", "NSAT",
     "NFAULT", "NMHAT", "N"))])
@@ -41,6 +44,7 @@ class Monitor(NamedTuple):
 
 
 def new_monitor(n: int, p: int, enabled: bool = True) -> Monitor:
+    """A fresh monitor for n joints and p parameters (empty arrays if not ``enabled``)."""
     st = np.zeros(len(ST) if enabled else 0)
     if enabled:
         st[ST.MINPIV] = math.inf

@@ -134,6 +134,7 @@ def write_json_atomic(p: Path, text: str) -> None:
 
 
 def to_json(obj) -> str:
+    """``obj`` as indented JSON, with NaN and ±inf written as null."""
     def clean(o):
         if isinstance(o, float):
             return o if math.isfinite(o) else None

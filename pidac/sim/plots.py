@@ -42,6 +42,7 @@ def plot_error(res, path, joints=(0, 1)):
 
 
 def plot_torque(res, path):
+    """Figure: the torque of each joint (N·m) against time (s), the payload change marked; saved to ``path``."""
     fig, axes = plt.subplots(2, 1, figsize=(7, 4.8), sharex=True)
     for j, ax in enumerate(axes):
         ax.plot(res.t, res.tau[:, j], lw=0.7)

@@ -30,6 +30,7 @@ class SimResult:
 
     @property
     def n(self) -> int:
+        """Number of joints n."""
         return self.theta.shape[1]
 
     @property

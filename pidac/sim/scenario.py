@@ -146,6 +146,7 @@ class Scenario(_M):
 
     @property
     def source(self) -> str:
+        """Where the scenario came from: the built-in name or the TOML path it was loaded from."""
         return self._source
 
 
@@ -221,10 +222,13 @@ def _builtin_dir():
 
 
 def builtin_names() -> list[str]:
+    """The names of the built-in scenarios (``paper/scenarios/*.toml`` without the suffix), sorted."""
     return sorted(p.name[:-5] for p in _builtin_dir().iterdir() if p.name.endswith(".toml"))
 
 
 def builtin_text(name: str) -> str:
+    """The TOML text of the built-in scenario ``name``; an unknown name raises :class:`ScenarioError` with
+    close matches."""
     f = _builtin_dir() / f"{name}.toml"
     if not f.is_file():
         close = [n for n in builtin_names() if name.split("-")[0] in n][:3]

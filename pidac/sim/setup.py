@@ -85,6 +85,7 @@ class Run:
 
     @property
     def n(self) -> int:
+        """Number of joints n."""
         return self.controller.n
 
 

@@ -67,6 +67,7 @@ class Execution:
         self.done, self.diverged = int(done), bool(div)
 
     def result(self) -> SimResult:
+        """The logged samples so far as a :class:`SimResult` (stopped at divergence, if any)."""
         run, sc = self.run, self.run.scenario
         s, ctl, logs = sc.simulation, run.controller, self.logs
         done, n_samples = self.done, run.n_samples

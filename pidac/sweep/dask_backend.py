@@ -109,6 +109,7 @@ class DaskBackend:
         return self
 
     def slots(self) -> int:
+        """The number of worker threads in the cluster."""
         return sum(self.client.nthreads().values())
 
     def prepare(self, job) -> None:

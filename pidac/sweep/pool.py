@@ -89,9 +89,11 @@ class PoolBackend:
         self.start_method = start_method or ("fork" if "fork" in mp.get_all_start_methods() else "spawn")
 
     def connect(self) -> PoolBackend:
+        """Nothing to connect: the pool starts with the sweep; returns itself."""
         return self
 
     def slots(self) -> int:
+        """The number of worker processes."""
         return self.workers
 
     def prepare(self, job) -> None:
@@ -121,4 +123,5 @@ class PoolBackend:
             ex.shutdown(wait=True, cancel_futures=True)   # running chunks end within one chunk
 
     def close(self) -> None:
+        """Nothing to close: the pool ends with each sweep."""
         pass

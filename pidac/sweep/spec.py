@@ -245,10 +245,12 @@ class Sweep:
 
     @property
     def seeds(self) -> list[int]:
+        """The seeds to run: the spec's list, or the base scenario's one seed."""
         return list(self.spec.seeds) if self.spec.seeds is not None else [self.base.simulation.seed]
 
     @property
     def n_runs(self) -> int:
+        """Runs in the sweep: grid points × Monte Carlo draws × seeds."""
         return math.prod(len(a.values) for a in self.spec.grid) * self.spec.n_mc() * len(self.seeds)
 
 

@@ -40,6 +40,7 @@ def per_joint(v, n: int, name: str, *, positive: bool = False) -> np.ndarray:
 
 
 def check_dt(dt: float, who: str) -> None:
+    """Raise :class:`LawError` unless dt (s) is a finite number > 0; ``who`` names the law in the message."""
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
         raise LawError(f"{who} dt must be finite and > 0, got {dt!r}")
 

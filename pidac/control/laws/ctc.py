@@ -56,6 +56,7 @@ class CTCParams:
         check_dt(self.dt, "CTC")
 
     def pack(self, n: int) -> CTCPacked:
+        """The kernel's packed parameters for n joints (gains checked per joint)."""
         for name in ("kp", "kd", "ki"):
             per_joint(getattr(self, name), n, f"CTC {name}")
         try:
@@ -66,6 +67,7 @@ class CTCParams:
         return CTCPacked(p)
 
     def fresh_state(self, n: int) -> CTCState:
+        """A zeroed kernel state for n joints."""
         return CTCState(np.zeros(n), np.zeros((3, n)))
 
 
@@ -96,10 +98,13 @@ class CTC:
         self._out = np.zeros(n)
 
     def reset(self) -> None:
+        """Clear the integral and the filter state."""
         for a in self.state:
             a[...] = 0.0
 
     def step(self, ref, qm, dq, M, h) -> np.ndarray:
+        """One sample: reference rows (θ_d, θ̇_d, θ̈_d), measured q, velocity dq, M(q) and h(q, q̇); returns τ
+        (N·m) of the class's law."""
         f = np.ascontiguousarray
         ctc_law(self.p, self.state, f(ref, float), f(qm, float), f(dq, float), f(M, float),
                 f(h, float), self._out)

@@ -134,23 +134,30 @@ class Gains:
         return w * w + 2 * z * w * wi, 2 * z * w + wi, w * w * wi
 
     def pid(self) -> PIDParams:
+        """PID gains per joint j: λ_j·(Kp, Ki, Kd) with Kp = ω² + 2ζωω_i, Kd = 2ζω + ω_i, Ki = ω²ω_i, the
+        roots of (s + ω_i)(s² + 2ζωs + ω²)."""
         kp, kd, ki = self._poly
         lam = np.array(self.lam)
         return PIDParams(kp=_t(lam * kp), ki=_t(lam * ki), kd=_t(lam * kd), dt=self.dt)
 
     def ctc(self) -> CTCParams:
+        """Computed-torque gains Kp = ω² + 2ζωω_i, Kd = 2ζω + ω_i, Ki = ω²ω_i: the error roots of (s + ω_i)(s²
+        + 2ζωs + ω²)."""
         kp, kd, ki = self._poly
         return CTCParams(kp=kp, kd=kd, ki=ki, dt=self.dt)
 
     def pd_gravity(self) -> PDGravityParams:
+        """PD+gravity gains: Kp = λ·ω², Kd = λ·2ζω per joint."""
         lam = np.array(self.lam)
         return PDGravityParams(kp=_t(lam * self.omega ** 2), kd=_t(lam * 2 * self.zeta * self.omega))
 
     def tdc(self) -> TDCParams:
+        """TDC gains: Kp = ω², Kd = 2ζω and M̄ = c·M0."""
         return TDCParams(kp=self.omega ** 2, kd=2 * self.zeta * self.omega,
                          Mbar=self.tdc_c * np.array(self.M0))
 
     def indi(self, adaptive: bool = True, estimate: str = "elements") -> INDIParams:
+        """INDI gains: Kp = ω², Kd = 2ζω, G0 = M0⁻¹, the filter at ω/2π Hz and the adaptation rate μ = ω_i·T."""
         return INDIParams(G0=np.linalg.inv(np.array(self.M0)), kp=self.omega ** 2,
                           kd=2 * self.zeta * self.omega, dt=self.dt,
                           cutoff_hz=self.omega / (2 * math.pi), adaptive=adaptive,

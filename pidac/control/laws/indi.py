@@ -274,6 +274,7 @@ class INDIParams:
         return np.array([b[0], b[1], b[2], a[1], a[2]]) / a[0]
 
     def pack(self, n: int) -> INDIPacked:
+        """The kernel's packed parameters for n joints; raises :class:`LawError` for a singular G0."""
         G0 = square(self.G0, n, "INDI G0")
         if not abs(np.linalg.det(G0)) > 1e-12 * np.max(np.abs(G0)) ** n:
             raise LawError("INDI G0 must be invertible")
@@ -284,6 +285,7 @@ class INDIParams:
                           float(self.g_factor))
 
     def fresh_state(self, n: int) -> INDIState:
+        """A fresh kernel state for n joints (G = G0)."""
         return INDIState(np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n), np.zeros(n),
                          square(self.G0, n, "INDI G0"), np.ones(n), np.zeros((n, n + 1)),
                          np.zeros((8, n)), np.zeros(1))
@@ -300,10 +302,13 @@ class INDI:
         self.flags = 0
 
     def reset(self) -> None:
+        """Back to the fresh state (G = G0, filters empty)."""
         for a, b in zip(self.state, self.params.fresh_state(self.n)):
             a[...] = b
 
     def step(self, ref, qm, dq, ddq, tau_prev) -> np.ndarray:
+        """One sample: reference rows, measured q, dq, ddq and the previous torque; returns τ (N·m) of the
+        class's law; ``flags`` holds the kernel's flags."""
         f = np.ascontiguousarray
         self.flags = int(indi_law(self.p, self.state, f(ref, float), f(qm, float), f(dq, float),
                                   f(ddq, float), f(tau_prev, float), self._out))

@@ -38,6 +38,7 @@ class PDGravityParams:
     kd: float | tuple = 0.1
 
     def pack(self, n: int) -> PDGravityPacked:
+        """The kernel's packed gains for n joints."""
         return PDGravityPacked(per_joint(self.kp, n, "PD+gravity kp"),
                                per_joint(self.kd, n, "PD+gravity kd"))
 
@@ -59,9 +60,12 @@ class PDGravity:
         self._out = np.zeros(n)
 
     def reset(self) -> None:
+        """Nothing to clear: the law has no state."""
         pass
 
     def step(self, ref, qm, dq, g) -> np.ndarray:
+        """One sample: reference rows, measured q, dq and the gravity torque g(q); returns τ = Kp·e + Kd·ė + g
+        (N·m)."""
         f = np.ascontiguousarray
         pd_gravity_law(self.p, f(ref, float), f(qm, float), f(dq, float), f(g, float), self._out)
         return self._out.copy()

@@ -100,12 +100,14 @@ class SlotineLiParams:
             raise LawError("Slotine-Li needs lo <= sigma0 <= hi for every parameter")
 
     def pack(self, n: int) -> SlotineLiPacked:
+        """The kernel's packed parameters for n joints."""
         return SlotineLiPacked(per_joint(self.kd, n, "Slotine-Li kd"),
                                per_joint(self.lam, n, "Slotine-Li lam"),
                                per_joint(self.armature, n, "Slotine-Li armature"),
                                np.array(self.gamma), np.array(self.lo), np.array(self.hi), float(self.dt))
 
     def fresh_state(self, n: int) -> SlotineLiState:
+        """A fresh kernel state for n joints (σ̂ = σ0)."""
         return SlotineLiState(np.array(self.sigma0, dtype=float), np.zeros((5, n)))
 
 
@@ -162,18 +164,24 @@ class SlotineLi:
         self.flags = 0
 
     def reset(self) -> None:
+        """Back to the fresh state (σ̂ = σ0)."""
         for a, b in zip(self.state, self.params.fresh_state(self.n)):
             a[...] = b
 
     @property
     def sigma(self) -> np.ndarray:
+        """A copy of the current parameter estimate σ̂."""
         return self.state.sigma.copy()
 
     def reference(self, ref, qm, dq):
+        """First half of a sample: from the reference rows, q and dq, the reference velocity and acceleration
+        (q̇_r, q̈_r) the regressor Y needs."""
         f = np.ascontiguousarray
         slotine_li_reference(self.p, self.state, f(ref, float), f(qm, float), f(dq, float))
         return self.state.wk[2].copy(), self.state.wk[3].copy()
 
     def step(self, Y) -> np.ndarray:
+        """Second half of a sample: the regressor Y(q, q̇, q̇_r, q̈_r) in; updates σ̂ and returns τ = Y·σ̂ −
+        Kd·s (N·m)."""
         self.flags = int(slotine_li_law(self.p, self.state, np.ascontiguousarray(Y, float), self._out))
         return self._out.copy()

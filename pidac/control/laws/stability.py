@@ -106,9 +106,14 @@ def stable_interval(radius, lo: float, hi: float, n: int = 60, iters: int = 40):
 
 
 def tdc_radius(c: float, kp: float, kd: float, stages, dt: float) -> float:
+    """ρ(A) of the linearized sampled TDC loop (module docstring) with M̄ = c·M, gains kp (1/s²), kd (1/s),
+    ESDS ``stages``, period dt (s); stable iff < 1."""
     return loop_radius("tdc", TDCParams(kp=kp, kd=kd, Mbar=c), stages, dt)
 
 
 def indi_radius(c: float, kp: float, kd: float, cutoff_hz: float, stages, dt: float) -> float:
+    """ρ(A) of the linearized sampled INDI loop (module docstring) with the model M̂ = c·M (so G0 = 1/c),
+    gains kp (1/s²), kd (1/s), the filter at cutoff_hz (Hz), ESDS ``stages``, period dt (s); stable iff <
+    1."""
     return loop_radius("indi", INDIParams(G0=[[1.0 / c]], kp=kp, kd=kd, dt=dt, cutoff_hz=cutoff_hz,
                                           adaptive=False), stages, dt)

@@ -58,12 +58,14 @@ class TDCParams:
             raise LawError(f"TDC accel_delay must be 0 or 1, got {self.accel_delay!r}")
 
     def pack(self, n: int) -> TDCPacked:
+        """The kernel's packed parameters for n joints (a scalar M̄ becomes M̄·I)."""
         Mb = np.asarray(self.Mbar, dtype=float)
         Mb = Mb * np.eye(n) if Mb.ndim == 0 else Mb
         return TDCPacked(per_joint(self.kp, n, "TDC kp"), per_joint(self.kd, n, "TDC kd"),
                          square(Mb, n, "TDC Mbar"), int(self.accel_delay))
 
     def fresh_state(self, n: int) -> TDCState:
+        """A zeroed kernel state for n joints."""
         return TDCState(np.zeros(n), np.zeros((3, n)))
 
 
@@ -95,10 +97,13 @@ class TDC:
         self._out = np.zeros(n)
 
     def reset(self) -> None:
+        """Clear the delayed acceleration and torque."""
         for a in self.state:
             a[...] = 0.0
 
     def step(self, ref, qm, dq, ddq, tau_prev) -> np.ndarray:
+        """One sample: reference rows, measured q, dq, ddq and the previous torque; returns τ (N·m) of the
+        class's law."""
         f = np.ascontiguousarray
         tdc_law(self.p, self.state, f(ref, float), f(qm, float), f(dq, float), f(ddq, float),
                 f(tau_prev, float), self._out)
