@@ -6,7 +6,7 @@ In error coordinates δθ = θ − θ_d the arm linearized at q0 is
 
 with τ_need the exact nonlinear torque along the reference (gravity, Coriolis, smoothed
 Coulomb friction; the payload switches it at the change). The encoder sees θ_d + δθ + n,
-the controller gets θ_d, θ̇_d and a_ff = M̂(θ_d) θ̈_d: the loop of :mod:`.loop` with the
+the controller gets θ_d, θ̇_d and a_ff = M̂(θ_d) θ̈_d: the loop of :mod:`pidac.analysis.loop` with the
 ports n ← θ_d, w ← −τ_need, simulated sample by sample from rest at θ = 0 (δθ̇(0) = −θ̇_d(0),
 ESDS started at the first reading, memory empty, as the controller starts). After the change
 the plant's linearization switches to the new payload (same state coordinates).
