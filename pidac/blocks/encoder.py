@@ -2,6 +2,14 @@
 
     θ_meas = res · round(θ / res)      (mode "round", mid-tread, unbiased; default)
     θ_meas = res · floor(θ / res)      (mode "floor", a counter that truncates)
+
+>>> import numpy as np
+>>> from pidac.blocks.encoder import Encoder, EncoderParams
+>>> res = 2 * np.pi / 4000
+>>> Encoder().read(np.array([0.4 * res, 0.6 * res, -0.6 * res])) / res
+array([ 0.,  1., -1.])
+>>> Encoder(EncoderParams(mode="floor")).read(np.array([0.6 * res, -0.4 * res])) / res
+array([ 0., -1.])
 """
 from __future__ import annotations
 

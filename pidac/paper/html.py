@@ -32,7 +32,24 @@ _IMG = re.compile(r'(<img\b[^>]*?\bsrc=")([^"]+)(")', re.I)
 
 
 def markdown_to_html(text: str) -> str:
-    """The HTML body of Markdown ``text`` (pipe tables and fenced code included)."""
+    r"""The HTML body of Markdown ``text`` (pipe tables and fenced code included).
+
+    >>> print(markdown_to_html("| a | b |\n|---|---|\n| 1 | **2** |"))
+    <table>
+    <thead>
+    <tr>
+    <th>a</th>
+    <th>b</th>
+    </tr>
+    </thead>
+    <tbody>
+    <tr>
+    <td>1</td>
+    <td><strong>2</strong></td>
+    </tr>
+    </tbody>
+    </table>
+    """
     import markdown
     return markdown.markdown(text, extensions=["tables", "fenced_code", "sane_lists"],
                              output_format="html")
