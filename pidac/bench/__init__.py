@@ -22,7 +22,6 @@ import json
 import math
 import sys
 import time
-from pathlib import Path
 
 from ..sim.output import check_json_path, write_json_atomic
 

@@ -32,7 +32,7 @@ def _counts(ns=(100, 7500)) -> dict:
     """In this process (NUMBA_NRT_STATS=1 must be set): NRT and tracemalloc counts per n."""
     import tracemalloc
 
-    import numpy as np
+    import numpy as np  # noqa: F401  (left as written: imported before the counts start)
     from numba.core.runtime import rtsys
 
     from pidac.sim.scenario import load_scenario

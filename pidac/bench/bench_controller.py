@@ -13,8 +13,6 @@ Run standalone: ``python -m pidac.bench.bench_controller [--quick] [--json FILE]
 """
 from __future__ import annotations
 
-import os
-import sys
 
 import numpy as np
 

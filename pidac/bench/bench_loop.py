@@ -23,11 +23,8 @@ Run standalone: ``python -m pidac.bench.bench_loop [--quick] [--json FILE]``.
 """
 from __future__ import annotations
 
-import os
-import sys
 import time
 
-import numpy as np
 
 from pidac.bench._common import ratio, standalone, stats
 

@@ -21,7 +21,6 @@ Run standalone: ``python -m pidac.bench.bench_many [--quick] [--json FILE]``.
 """
 from __future__ import annotations
 
-import os
 import sys
 import time
 

@@ -14,8 +14,6 @@ Run standalone: ``python -m pidac.bench.bench_rls [--quick] [--json FILE]``.
 from __future__ import annotations
 
 import math
-import os
-import sys
 
 import numpy as np
 

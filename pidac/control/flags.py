@@ -31,4 +31,4 @@ INPUT_FAULTS = (Flag.NONFINITE_INPUT | Flag.GLITCH | Flag.NONFINITE_OUTPUT | Fla
 
 def describe_flags(flags: int) -> list[str]:
     """The names (lower case) of the bits set in ``flags``, in bit order."""
-    return [f.name.lower() for f in Flag if f.value and int(flags) & f.value]
+    return [f.name.lower() for f in Flag if f.value and int(flags) & f.value]  # type: ignore[union-attr]
