@@ -2,7 +2,8 @@
 
 The Markdown of ``report.md`` (headings, paragraphs, lists, pipe tables, code, emphasis, images)
 is converted with the ``markdown`` package (extensions ``tables``, ``fenced_code``, ``sane_lists``);
-every ``<img src="...">`` that names a file beside the report is replaced by a ``data:`` URI
+every ``<img src="...">`` (and every link to an image) that names a file beside the report is
+replaced by a ``data:`` URI
 holding the file base64-encoded, so the page needs no other file and no network. A short style
 sheet is inlined in ``<head>``. An image that is missing stays a relative link, and
 :func:`report_html` lists it in its return value (the report is still written).
@@ -29,6 +30,7 @@ img { max-width: 100%; }
 """
 
 _IMG = re.compile(r'(<img\b[^>]*?\bsrc=")([^"]+)(")', re.I)
+_LINK = re.compile(r'(<a\b[^>]*?\bhref=")([^"]+\.(?:png|jpe?g|svg|gif))(")', re.I)
 
 
 def markdown_to_html(text: str) -> str:
@@ -56,7 +58,8 @@ def markdown_to_html(text: str) -> str:
 
 
 def embed_images(body: str, base: Path) -> tuple[str, list[str]]:
-    """``body`` with every ``<img src>`` naming a file under ``base`` as a base64 ``data:`` URI.
+    """``body`` with every ``<img src>`` naming a file under ``base``, and every link to such an
+    image (``<a href="fig/error.png">``), as a base64 ``data:`` URI.
 
     Returns (html, missing): the sources left as they were because no such file exists.
     Absolute URLs (``http:``, ``data:`` ...) are left alone.
@@ -75,7 +78,7 @@ def embed_images(body: str, base: Path) -> tuple[str, list[str]]:
         data = base64.b64encode(f.read_bytes()).decode("ascii")
         return f"{m.group(1)}data:{mime};base64,{data}{m.group(3)}"
 
-    return _IMG.sub(sub, body), missing
+    return _LINK.sub(sub, _IMG.sub(sub, body)), missing
 
 
 def report_html(text: str, base: Path, title: str | None = None) -> tuple[str, list[str]]:

@@ -25,7 +25,7 @@ def test_report_html_embeds_every_figure(tmp_path):
     _figure(tmp_path / "fig7" / "error.png")
     _figure(tmp_path / "experiment-joint2.png")
     md = ("# pidac: reproduction\n\n## Verdicts at a glance\n\n| claim | holds |\n|---|---|\n| 1 | **yes** |\n\n"
-          "![fig7](fig7/error.png)\n\n![experiment](experiment-joint2.png)\n\nText with `code` & <b>.\n")
+          "![fig7](fig7/error.png)\n\n[the figure](fig7/error.png)\n\n![experiment](experiment-joint2.png)\n\nText with `code` & <b>.\n")
     (tmp_path / "report.md").write_text(md)
     out = write_report_html(tmp_path / "report.md")
     assert out == tmp_path / "report.html"
@@ -38,6 +38,8 @@ def test_report_html_embeds_every_figure(tmp_path):
         head, data = src.split(",", 1)
         assert head == "data:image/png;base64"
         assert base64.b64decode(data) == (tmp_path / f).read_bytes()
+    link = re.search(r'<a href="([^"]+)">the figure</a>', page).group(1)
+    assert base64.b64decode(link.split(",", 1)[1]) == (tmp_path / "fig7/error.png").read_bytes()
     # offline: no reference to another file or the network
     assert not re.search(r'(src|href)="(?!data:)', page)
 
