@@ -32,7 +32,7 @@ def _counts(ns=(100, 7500)) -> dict:
     """In this process (NUMBA_NRT_STATS=1 must be set): NRT and tracemalloc counts per n."""
     import tracemalloc
 
-    import numpy as np
+    import numpy as np  # noqa: F401  (left as written: imported before the counts start)
     from numba.core.runtime import rtsys
 
     from pidac.sim.scenario import load_scenario
@@ -70,6 +70,8 @@ def counts_in_child(ns=(100, 7500)) -> dict:
 
 
 def measure(quick: bool = False) -> dict:
+    """Run this benchmark (shorter with ``quick``) and return its figures as a JSON-friendly dict; the keys
+    name their units (``_s``, ``_us``)."""
     c = counts_in_child()
     short, long_ = c[min(c)], c[max(c)]
     return {
@@ -84,6 +86,7 @@ def measure(quick: bool = False) -> dict:
 
 
 def main(argv=None):
+    """Run this benchmark standalone (``--quick``, ``--json FILE``) and print its figures."""
     standalone(lambda quick: measure(quick), __doc__, argv)
 
 

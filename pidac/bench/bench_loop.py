@@ -23,11 +23,8 @@ Run standalone: ``python -m pidac.bench.bench_loop [--quick] [--json FILE]``.
 """
 from __future__ import annotations
 
-import os
-import sys
 import time
 
-import numpy as np
 
 from pidac.bench._common import ratio, standalone, stats
 
@@ -69,6 +66,8 @@ def _prepared_loop(sc):
 
 
 def measure(quick: bool = False) -> dict:
+    """Run this benchmark (shorter with ``quick``) and return its figures as a JSON-friendly dict; the keys
+    name their units (``_s``, ``_us``)."""
     import pidac
     from pidac.plants.mujoco import mujoco_step_time
     from pidac.sim.scenario import load_scenario
@@ -127,6 +126,7 @@ def measure(quick: bool = False) -> dict:
 
 
 def main(argv=None):
+    """Run this benchmark standalone (``--quick``, ``--json FILE``) and print its figures."""
     standalone(lambda quick: measure(quick), __doc__, argv)
 
 

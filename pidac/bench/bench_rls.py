@@ -14,8 +14,6 @@ Run standalone: ``python -m pidac.bench.bench_rls [--quick] [--json FILE]``.
 from __future__ import annotations
 
 import math
-import os
-import sys
 
 import numpy as np
 
@@ -60,6 +58,8 @@ def _loop_kernel():
 
 
 def measure(quick: bool = False) -> dict:
+    """Run this benchmark (shorter with ``quick``) and return its figures as a JSON-friendly dict; the keys
+    name their units (``_s``, ``_us``)."""
     from pidac.blocks.rls import RLS, offline_least_squares
     n = 1500 if quick else 7500
     reps = 7 if quick else 41
@@ -120,6 +120,7 @@ def measure(quick: bool = False) -> dict:
 
 
 def main(argv=None):
+    """Run this benchmark standalone (``--quick``, ``--json FILE``) and print its figures."""
     standalone(lambda quick: measure(quick), __doc__, argv)
 
 

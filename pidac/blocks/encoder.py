@@ -2,6 +2,14 @@
 
     θ_meas = res · round(θ / res)      (mode "round", mid-tread, unbiased; default)
     θ_meas = res · floor(θ / res)      (mode "floor", a counter that truncates)
+
+>>> import numpy as np
+>>> from pidac.blocks.encoder import Encoder, EncoderParams
+>>> res = 2 * np.pi / 4000
+>>> Encoder().read(np.array([0.4 * res, 0.6 * res, -0.6 * res])) / res
+array([ 0.,  1., -1.])
+>>> Encoder(EncoderParams(mode="floor")).read(np.array([0.6 * res, -0.4 * res])) / res
+array([ 0., -1.])
 """
 from __future__ import annotations
 
@@ -50,6 +58,8 @@ class Encoder:
         self._floor = params.mode == "floor"
 
     def read(self, q) -> np.ndarray:
+        """The encoder reading of the true angles q (rad): quantized to the resolution (2π/4000 rad in the
+        paper), rounded or floored."""
         q = np.asarray(q, dtype=float)
         out = np.empty_like(q)
         quantize_into(q, self.params.resolution, self._floor, out)

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..models.paper_arm import ArmParams
 from ..sim.metrics import hf_rms, rms_norm, rms_window
+from .html import write_report_html
 from ..sim.output import atomic_dir, to_json, write_run
 from ..sim.scenario import load_scenario
 from ..sim.simulate import simulate
@@ -394,6 +395,7 @@ def reproduce(*, out, t_end: float | None = None, seeds: int = 5, mujoco: bool =
                 ""]
         text = "\n".join(head + [_glance(claims)] + _number_sections(parts)) + "\n"
         (tmp / "report.md").write_text(text)
+        write_report_html(tmp / "report.md")
         (tmp / "claims.json").write_text(to_json(claims) + "\n")
     path = out / "report.md"
     progress(f"done: {path}")
