@@ -4,7 +4,7 @@
 with analytic derivatives; the paper has A = 0.7 rad, P = 5 s, c = φ = 0 on both joints.
 
 Optional identification phase (not in the paper) for t < t_id: a distinct multi-sine per
-joint, θ_d,j = w(t)·Σ_i a_ij sin(ω_ij t + φ_ij), faded in and out by the smooth window w(t)
+joint about the offset, θ_d,j = c_j + w(t)·Σ_i a_ij sin(ω_ij t + φ_ij), faded in and out by the smooth window w(t)
 (quintic smoothstep over ``fade`` seconds at each end), so θ_d, θ̇_d, θ̈_d are continuous at 0
 and at t_id; afterwards the task starts at phase φ_j.
 
@@ -116,7 +116,7 @@ def reference_into(rp, table, t, out):
                 s += a * sn
                 ds += a * om * cs
                 dds -= a * om * om * sn
-            out[0, j] = w * s
+            out[0, j] = rp[o + 2 * n + j] + w * s      # about the task's centre c_j
             out[1, j] = dw * s + w * ds
             out[2, j] = ddw * s + 2.0 * dw * ds + w * dds
         return
