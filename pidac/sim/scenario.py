@@ -6,8 +6,14 @@ non-physical values are rejected with a one-line message naming the key
 an error, not 15 s), a number is not a boolean, a boolean is not a number; an integer is
 accepted where a float is expected. Cross-field checks: cut-off frequencies below Nyquist, a
 reference period of at least two samples, a start inside the divergence bound, finite base
-parameters J1..J9, a log that fits in memory. Built-in scenarios live in ``pidac/paper/scenarios/*.toml``; ``pidac
-scenarios --show NAME`` prints one to copy and edit.
+parameters J1..J9, a log that fits in memory. Built-in scenarios live in
+``pidac/paper/scenarios/*.toml`` (the paper's arm) and ``pidac/scenarios/*.toml`` (library
+examples: URDF arms); ``pidac scenarios --show NAME`` prints one to copy and edit.
+
+``[arm]`` is the paper arm's Table 1 (:class:`~pidac.models.paper_arm.ArmParams`) or, when it
+has a ``robot`` or ``urdf`` key, a URDF arm (:class:`~pidac.models.urdf_config.UrdfArmConfig`,
+whose section answers for the built :class:`~pidac.models.urdf_model.UrdfModel`); for a URDF
+arm the reference is also checked against the URDF's position and velocity limits.
 """
 from __future__ import annotations
 
@@ -15,14 +21,16 @@ import math
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, model_validator
+from pydantic import (BaseModel, ConfigDict, Discriminator, Field, PrivateAttr, Tag, ValidationError,
+                      model_validator)
 
 from ..blocks.reference import ReferenceConfig
 from ..control.config import ControllerConfig
 from ..models.paper_arm import ArmParams
+from ..models.urdf_config import UrdfArmConfig, check_reference_limits, urdf_model
 from .faults import FaultConfig
 from .schema import section_model
 
@@ -63,6 +71,29 @@ class Payload(_M):
 
 
 Arm = section_model(ArmParams)
+
+
+class UrdfArm(section_model(UrdfArmConfig)):
+    """``[arm]`` of a URDF arm: the keys of :class:`~pidac.models.urdf_config.UrdfArmConfig`;
+    ``runtime()`` (and every attribute that is not a key: ``n``, ``with_payload`` ...) is the
+    built :class:`~pidac.models.urdf_model.UrdfModel`, ``config()`` the dataclass."""
+
+    def config(self) -> UrdfArmConfig:
+        return super().runtime()
+
+    def runtime(self):
+        return urdf_model(self.config())
+
+
+def _arm_kind(v) -> str:
+    if isinstance(v, dict):
+        return "[urdf]" if ("robot" in v or "urdf" in v) else "[paper]"
+    return "[urdf]" if isinstance(v, UrdfArm) else "[paper]"
+
+
+#: ``[arm]``: Table 1 or a URDF arm, told apart by the presence of ``robot`` / ``urdf``
+AnyArm = Annotated[Union[Annotated[Arm, Tag("[paper]")], Annotated[UrdfArm, Tag("[urdf]")]],
+                   Discriminator(_arm_kind)]
 Reference = section_model(ReferenceConfig)
 Controller = section_model(ControllerConfig)
 Faults = section_model(FaultConfig)
@@ -81,7 +112,7 @@ class Scenario(_M):
     figure: str = Field("", description="paper figure this reproduces, if any")
     variant: Literal["working", "printed", "study", "custom"] = "custom"
     simulation: Simulation = Simulation()
-    arm: Arm = Arm()
+    arm: AnyArm = Arm()
     payload: list[Payload] = []
     reference: Reference = Reference()
     controller: Controller = Controller()
@@ -114,6 +145,8 @@ class Scenario(_M):
         if max(abs(a) for a in s.initial_angle) >= s.bound:
             raise ValueError(f"simulation.initial_angle {list(s.initial_angle)} lies outside "
                              f"simulation.bound = {s.bound:g} rad")
+        if isinstance(self.arm, UrdfArm) and self.reference.kind == "sine":
+            check_reference_limits(self.arm.runtime(), *_sampled_reference(self.reference.runtime(), n, s))
         for i, p in enumerate(self.payload):
             try:
                 self.arm.with_payload(p.mp)
@@ -147,6 +180,18 @@ class Scenario(_M):
     @property
     def source(self) -> str:
         return self._source
+
+
+def _sampled_reference(ref, n: int, s: Simulation):
+    """θ_d and θ̇_d (N, n) of a sine/multi-sine reference at every sample of the run."""
+    from ..blocks.reference import pack_reference, reference_into
+    rp, tab, out = pack_reference(ref, n), np.zeros((0, 3, n)), np.zeros((3, n))
+    k = max(1, int(round(s.t_end / s.dt)))
+    rows = np.empty((k, 2, n))
+    for i in range(k):
+        reference_into(rp, tab, i * s.dt, out)
+        rows[i] = out[:2]
+    return rows[:, 0], rows[:, 1]
 
 
 def _merge(a: dict, b: dict) -> dict:
@@ -216,16 +261,27 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
         raise ScenarioError(one_line(err, source)) from None
 
 
-def _builtin_dir():
-    return resources.files("pidac") / "paper" / "scenarios"
+def _builtin_dirs():
+    """The folders of the built-in scenarios: the paper's, then the library examples'."""
+    root = resources.files("pidac")
+    return (root / "paper" / "scenarios", root / "scenarios")
+
+
+def _builtin_dir(name: str | None = None):
+    """The folder holding built-in ``name`` (the paper's folder if none does)."""
+    for d in _builtin_dirs():
+        if name is not None and (d / f"{name}.toml").is_file():
+            return d
+    return _builtin_dirs()[0]
 
 
 def builtin_names() -> list[str]:
-    return sorted(p.name[:-5] for p in _builtin_dir().iterdir() if p.name.endswith(".toml"))
+    return sorted(p.name[:-5] for d in _builtin_dirs() if d.is_dir() for p in d.iterdir()
+                  if p.name.endswith(".toml"))
 
 
 def builtin_text(name: str) -> str:
-    f = _builtin_dir() / f"{name}.toml"
+    f = _builtin_dir(name) / f"{name}.toml"
     if not f.is_file():
         close = [n for n in builtin_names() if name.split("-")[0] in n][:3]
         hint = f"; did you mean {', '.join(close)}?" if close else "; see `pidac scenarios`"
@@ -261,7 +317,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         raise ScenarioError(f"{source}: invalid TOML: {str(e).splitlines()[0]}") from None
     if not data:
         raise ScenarioError(f"{source}: empty scenario file (only comments, no keys)")
-    base = Path(s).resolve().parent if source == s and Path(s).is_file() else Path(str(_builtin_dir()))
+    base = Path(s).resolve().parent if source == s and Path(s).is_file() else Path(str(_builtin_dir(s)))
     sc = parse_scenario(_resolve_files(data, base), source=source)
     _check_samples(sc, source)
     sc._source = source
@@ -269,11 +325,12 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
 
 def _resolve_files(data: dict, base: Path) -> dict:
-    """``reference.file`` made absolute, relative to the scenario file's folder."""
-    ref = data.get("reference")
-    if isinstance(ref, dict) and isinstance(ref.get("file"), str) and ref["file"]:
-        f = Path(ref["file"]).expanduser()
-        data = {**data, "reference": {**ref, "file": str(f if f.is_absolute() else (base / f).resolve())}}
+    """``reference.file`` and ``arm.urdf`` made absolute, relative to the scenario file's folder."""
+    for section, key in (("reference", "file"), ("arm", "urdf")):
+        sec = data.get(section)
+        if isinstance(sec, dict) and isinstance(sec.get(key), str) and sec[key]:
+            f = Path(sec[key]).expanduser()
+            data = {**data, section: {**sec, key: str(f if f.is_absolute() else (base / f).resolve())}}
     return data
 
 
@@ -284,6 +341,11 @@ def _check_samples(sc: "Scenario", source: str) -> None:
     from .trajectory import TrajectoryError, load_samples
     s = sc.simulation
     try:
-        load_samples(sc.reference.file, sc.arm.n, s.dt, max(1, int(round(s.t_end / s.dt))))
+        tab = load_samples(sc.reference.file, sc.arm.n, s.dt, max(1, int(round(s.t_end / s.dt))))
     except TrajectoryError as e:
         raise ScenarioError(f"{source}: reference.file: {e}") from None
+    if isinstance(sc.arm, UrdfArm):
+        try:
+            check_reference_limits(sc.arm.runtime(), tab[:, 0], tab[:, 1], "reference.file")
+        except ValueError as e:
+            raise ScenarioError(f"{source}: {e}") from None

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..control.controller import Controller
+from ..models.paper_arm import ArmParams
 from .faults import fault_pack
 from .scenario import Scenario, ScenarioError, load_scenario
 from .trajectory import TrajectoryError, check_table, load_samples, table_from_callable
@@ -56,10 +57,20 @@ def controller_from_scenario(scenario, *, reference=None) -> Controller:
 
 
 def make_plant(scenario):
-    """The plant a scenario describes (``simulation.plant``), at rest at the initial angle."""
+    """The plant a scenario describes (``simulation.plant``), at rest at the initial angle: for the
+    paper arm the native RK4 plant or MuJoCo; for a URDF arm Pinocchio's ABA with RK4 sub-steps
+    (``"native"``) or MuJoCo from the same URDF (:func:`pidac.plants.urdf.make_urdf_plant`)."""
     sc = resolve(scenario)
     s, arm = sc.simulation, sc.arm.runtime()
-    if s.plant == "native":
+    if not isinstance(arm, ArmParams):
+        from ..plants.urdf import make_urdf_plant
+        extra = {"integrator": s.mujoco_integrator} if s.plant == "mujoco" else {}
+        try:
+            pl = make_urdf_plant(arm, s.plant, dt=s.dt, substeps=s.substeps, friction=s.friction,
+                                 friction_eps=s.friction_eps, **extra)
+        except ValueError as e:
+            raise ScenarioError(f"{sc.name}: simulation: {e}") from None
+    elif s.plant == "native":
         from ..plants.native import NativePlant
         pl = NativePlant(arm, dt=s.dt, substeps=s.substeps, friction=s.friction, friction_eps=s.friction_eps)
     else:
@@ -90,7 +101,7 @@ class Run:
 
 def _check_friction_step(sc: Scenario, arms) -> None:
     s = sc.simulation
-    if s.plant == "native" and s.friction == "tanh":
+    if s.plant == "native" and s.friction == "tanh" and isinstance(arms[0], ArmParams):
         from ..plants.native import min_friction_eps
         h = s.dt / s.substeps
         need = max(min_friction_eps(a, h) for a in arms)
