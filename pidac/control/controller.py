@@ -100,6 +100,8 @@ class Controller:
         self._dims = np.array([self.n, p, self.state.svf.shape[0], self.state.work.shape[0]], dtype=np.int64)
         self._tau = np.zeros(self.n)
         self._flags = 0
+        self._cheap_projection = can                      # see _projection_due
+        self._t_projected, self._sigma_projected, self._t_now = -math.inf, None, 0.0
         if self._compiled:
             self._fn = compiled_entry(paper_step_flat, (
                 self._pb, self._lp, self._sb, self._ls, self._dims, self._rp, self._rtab, np.zeros(self.n),
@@ -151,6 +153,7 @@ class Controller:
         self.state.psc[PS.TRUE] = keep_sigma           # what the simulation's oracle sees
         self.state.work[W.ARM_TRUE] = keep_arm
         self._flags = 0
+        self._t_projected, self._sigma_projected = -math.inf, None
 
     def reference(self, t: float) -> np.ndarray:
         """[θ_d, θ̇_d, θ̈_d] at time t [s], (3, n): what ``step`` tracks."""
@@ -193,6 +196,7 @@ class Controller:
             return int(paper_step(P, S, q, t, ref, out))
         svf_on = P.idc[I.SIGNALS] != 0.0
         wk, Lam = S.work, S.regs[RG.LAM]
+        self._t_now = t
         flags, ok, just_started = sense(P.cfg, svf_on, P.esds_v, P.esds_a, S.esds[0], S.esds[1], S.misc, wk,
                                         S.svf, q, ref, out)
         if not ok:
@@ -211,7 +215,10 @@ class Controller:
             flags |= f
             if updated and P.idc[I.PROJECTION] != 0.0:
                 Pc = S.P if P.idc[I.PROJECTION] >= 2.0 else None
-                S.sigma[...] = model.project(S.sigma, Pc, jmin=P.idc[I.JMIN], margin=P.idc[I.MARGIN])
+                if self._cheap_projection:
+                    S.sigma[...] = model.project(S.sigma, Pc, jmin=P.idc[I.JMIN], margin=P.idc[I.MARGIN])
+                elif self._projection_due(t) and not model.mass_is_pd(S.sigma, wk[W.QM]):
+                    S.sigma[...] = self._project_costly(S.sigma, Pc, t)
         have_ff = P.cfg[C.FEEDFORWARD] > 0.0
         if have_ff:
             self._feedforward(ref)
@@ -241,6 +248,8 @@ class Controller:
             return 0
         if src == 0:
             sig = nom
+        elif src == 1 and not self._cheap_projection:
+            sig, flags = self._mhat_sigma_costly(qm, nom, arm)
         elif src == 1:
             sig = S.sigma.copy()
             if not np.all(np.isfinite(sig)):
@@ -259,6 +268,45 @@ class Controller:
             M = M * P.cfg[C.MASS_SCALE]
         S.M[...] = M
         return flags
+
+    # ---- M̂ ≻ 0 on a model whose projection is costly (not the paper arm)
+    # The paper arm's projection is a closed-form clamp, made at every call (as the compiled
+    # step does). A URDF arm's is a convex program (pidac.models.consistent, about 0.1 s): it is
+    # made only when M̂(σ̂) at the measured angle is not positive definite, at most once every
+    # PROJECT_EVERY samples; in between M̂ comes from the last projected σ.
+    PROJECT_EVERY = 250       # samples (0.5 s at T = 2 ms)
+
+    def _projection_due(self, t: float) -> bool:
+        return t - self._t_projected >= self.PROJECT_EVERY * self.dt - 1e-12
+
+    def _project_costly(self, sigma, Pc, t: float) -> np.ndarray:
+        """model.project(σ, P) (the model's own ε and margin), remembered with its time t [s]."""
+        self._sigma_projected = np.asarray(self.model.project(sigma.copy(), Pc), dtype=float)
+        self._t_projected = float(t)
+        return self._sigma_projected
+
+    def _mhat_sigma_costly(self, qm, nom, arm):
+        """(σ for M̂, flags) for ``mass_matrix = "estimate"``: σ̂ if M̂(σ̂; θ_m) + diag(I_a) ≻ 0
+        (one Cholesky), else by ``mhat_fallback`` (flag 4): σ̂ itself, a projection (new, or the
+        last one), or the nominal σ."""
+        P, S = self.params, self.state
+        sig = S.sigma.copy()
+        if not np.all(np.isfinite(sig)):
+            return nom, 4
+        try:
+            np.linalg.cholesky(np.asarray(self.model.inertia(qm, sig), dtype=float) + np.diag(arm))
+            return sig, 0
+        except np.linalg.LinAlgError:
+            pass
+        fb = int(P.cfg[C.MHAT_FALLBACK])
+        if fb == 2:
+            return nom, 4
+        if fb == 1:
+            t = self._t_now
+            if self._projection_due(t) or self._sigma_projected is None:
+                return self._project_costly(sig, None, t), 4
+            return self._sigma_projected, 4
+        return sig, 4
 
 
 def _pack_any_reference(reference, n: int, dt: float):
