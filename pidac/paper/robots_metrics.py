@@ -1,0 +1,82 @@
+"""The numbers of the URDF-arm report: the gain rule, tracking per phase, identification errors.
+
+Gain rule of the built-in URDF scenarios (``pidac/scenarios``), from the sampled-loop bound
+T·K_d/λ < 2 of the paper arm's analysis with a margin of 2:
+
+    K_d,j = λ_j / T,   λ_j = min over the task of 1 / [(M(q) + diag(I_a))⁻¹]_jj   [kg m²]
+    K_p,j = K_d,j · 1 s⁻¹,   K_i,j = K_d,j / 30 s⁻²          (Table 2's ratios 1.5 : 1.5 : 0.05)
+
+λ_j is joint j's effective inertia with the other joints free (the inertia a torque on joint
+j alone sees), over 101 points of one period of the task sine, with the initial payload.
+
+Identification metrics (issue 11 targets): a base parameter's share of the torque energy
+over a phase, E_i = Σ_k ‖Y_k[:, i] σ_i‖² / Σ_l Σ_k ‖Y_k[:, l] σ_l‖² (shares of the summed
+column energies, so they add up to 1 whatever the cancellation between columns), with Y on
+the reference (θ_d, θ̇_d, θ̈_d); the gravity base parameters are those whose column of
+Y(q, 0, 0) is not zero, their shares computed on Y(θ_d, 0, 0); relative errors
+|σ̂_i - σ_i| / |σ_i|.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["effective_inertia", "rule_gains", "phase_errors", "energy_share", "gravity_columns",
+           "relative_errors", "reference_rows"]
+
+
+def effective_inertia(model, q0, amplitude, period, points: int = 101) -> np.ndarray:
+    """λ_j [kg m²] of the gain rule (module docstring) on q = q0 + A sin(2π t / P)."""
+    q0 = np.asarray(q0, float)
+    out = np.full(model.n, np.inf)
+    for t in np.linspace(0.0, period, points):
+        M = model.inertia(q0 + np.asarray(amplitude) * np.sin(2 * np.pi * t / period)) + np.diag(model.armature)
+        out = np.minimum(out, 1.0 / np.diag(np.linalg.inv(M)))
+    return out
+
+
+def rule_gains(model, q0, amplitude, period, dt: float) -> dict:
+    """{kp, ki, kd} per joint by the gain rule [N m/rad, N m/(rad s), N m s/rad]."""
+    kd = effective_inertia(model, q0, amplitude, period) / dt
+    return {"kp": kd * 1.0, "ki": kd / 30.0, "kd": kd}
+
+
+def phase_errors(res, t0: float, t1: float) -> dict:
+    """RMS and max |θ_d - θ| per joint [rad] over t0 <= t < t1."""
+    m = (res.t >= t0 - 1e-12) & (res.t < t1 - 1e-12)
+    e = res.error[m]
+    if e.shape[0] == 0:
+        return {"rms": [float("nan")] * res.error.shape[1], "max": [float("nan")] * res.error.shape[1]}
+    return {"rms": np.sqrt(np.mean(e ** 2, axis=0)).tolist(), "max": np.max(np.abs(e), axis=0).tolist()}
+
+
+def reference_rows(ctl, t0: float, t1: float, dt: float, stride: int = 5):
+    """[θ_d, θ̇_d, θ̈_d] (k, 3, n) of the controller's reference every ``stride`` samples in [t0, t1)."""
+    ts = np.arange(t0, t1 - 1e-12, stride * dt)
+    return np.array([ctl.reference(t) for t in ts])
+
+
+def energy_share(model, rows, sigma, gravity_only: bool = False) -> np.ndarray:
+    """E_i (module docstring), (p,), on the reference rows (k, 3, n) and parameters σ;
+    ``gravity_only``: on Y(θ_d, 0, 0)."""
+    num = np.zeros(len(sigma))
+    z = np.zeros(model.n)
+    for r in rows:
+        Y = model.regressor(r[0], z, z) if gravity_only else model.regressor(r[0], r[1], r[2])
+        num += np.sum((Y * sigma) ** 2, axis=0)
+    return num / num.sum()
+
+
+def gravity_columns(model, n_states: int = 20, seed: int = 0) -> np.ndarray:
+    """Indices of the base parameters whose gravity column Y(q, 0, 0) is not zero (random q)."""
+    rng = np.random.default_rng(seed)
+    z = np.zeros(model.n)
+    acc = np.zeros(len(model.param_names))
+    for _ in range(n_states):
+        acc += np.abs(model.static_regressor(rng.uniform(-np.pi, np.pi, model.n), z)).sum(axis=0)
+    return np.flatnonzero(acc > 1e-9 * acc.max())
+
+
+def relative_errors(sigma_hat, sigma_true, idx) -> np.ndarray:
+    """|σ̂_i - σ_i| / |σ_i| for the indices ``idx``."""
+    idx = np.asarray(idx, int)
+    return np.abs(sigma_hat[idx] - sigma_true[idx]) / np.maximum(np.abs(sigma_true[idx]), 1e-300)

@@ -1,0 +1,62 @@
+"""The URDF built-ins: they load, follow the stated gain rule, stay inside the URDF limits, run."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import pidac
+from pidac.models.urdf_model import UrdfModel
+from pidac.paper.robots_metrics import rule_gains
+from pidac.sim.scenario import UrdfArm
+
+NAMES = ["ur5-pid", "ur5-pidac", "ur5-pidac-si", "panda-pid", "panda-pidac", "panda-pidac-si",
+         "panda-pidac-si-exciting"]
+
+
+def test_builtins_listed_from_both_folders():
+    names = pidac.builtin_names()
+    assert set(NAMES) <= set(names)
+    assert "fig7-pidac-vertical" in names          # the paper's folder is still read
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_loads_with_rule_gains_and_payload_at_flange(name):
+    sc = pidac.load_scenario(name)
+    assert isinstance(sc.arm, UrdfArm)
+    model = sc.arm.runtime()
+    assert isinstance(model, UrdfModel) and sc.arm.n == model.n == (6 if name.startswith("ur5") else 7)
+    assert model.payload_frame == ("tool0" if name.startswith("ur5") else "panda_link8")
+    assert model.payload_mass == sc.arm.config().mp and len(sc.payload) == 1
+    assert sc.arm.with_payload(sc.payload[0].mp).payload_mass == sc.payload[0].mp
+    r = sc.reference
+    g = rule_gains(model, r.offset, r.amplitude, r.period, sc.simulation.dt)
+    for k in ("kp", "ki", "kd"):                    # the files hold the rule's values to 4 digits
+        np.testing.assert_allclose(getattr(sc.controller, k), g[k], rtol=5e-4)
+
+
+def test_gain_rule_is_the_effective_inertia_over_T():
+    """On a fixed posture (amplitude 0) the rule is 1 / [M⁻¹]_jj / T: check on the paper arm's
+    closed-form M (Eq. 6) through its URDF."""
+    sc = pidac.load_scenario("fig7-pidac-vertical")
+    arm = sc.arm.runtime()
+    q = np.array([0.3, 0.8])
+    M = arm.inertia(q) + np.diag(arm.armature)
+    g = rule_gains(arm, q, 0.0, 5.0, 0.002)
+    np.testing.assert_allclose(g["kd"], 1.0 / np.diag(np.linalg.inv(M)) / 0.002, rtol=1e-12)
+
+
+@pytest.mark.parametrize("name,plant", [("ur5-pidac", "native"), ("panda-pidac-si", "mujoco"),
+                                        ("panda-pid", "native")])
+def test_runs_short(name, plant):
+    res = pidac.simulate(name, t_end=0.3, plant=plant)
+    assert not res.diverged and res.theta.shape == (150, res.n)
+    assert np.all(np.isfinite(res.tau))
+    assert np.max(np.abs(res.error)) < 0.05          # tracks from the start (q0 = θ_d(0))
+
+
+def test_payload_event_reaches_the_plant():
+    sc = pidac.load_scenario("panda-pidac").with_(payload=[{"t": 0.1, "mp": 3.0}])
+    res = pidac.simulate(sc, t_end=0.2)
+    assert res.meta["sigma_true_events"][0][0] == pytest.approx(0.1)
+    d = sc.arm.runtime().payload_direction()
+    np.testing.assert_allclose(res.sigma_true - res.sigma_true_before, (3.0 - 0.5) * d, atol=1e-9)
