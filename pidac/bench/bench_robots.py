@@ -3,7 +3,8 @@
 - ``step_<scenario>_us``: ``Controller.step`` from Python (median, p90 over the samples after
   the identifier's warm-up) of ``panda-pidac`` and ``panda-pidac-si`` (PID-DAC + improved
   identification + gravity feedforward, 62 base parameters), fed the reference plus a fixed
-  seeded 1 mrad perturbation, so that the RLS updates every sample. Target: <= 25 µs.
+  seeded 1 mrad perturbation, so that the RLS updates every sample; ``_cpu_mean_us`` the process
+  CPU time per sample of the same loop (less sensitive to other load). Target: <= 25 µs.
 - ``run_<plant>_s``: wall time of ``pidac.simulate("panda-pidac-si")`` over 15 s (2 ms samples,
   20 sub-steps of 0.1 ms) on the Pinocchio plant and on MuJoCo, the model built and the
   kernels compiled beforehand (one warm-up run of 0.1 s); ``run_<plant>_cpu_s`` the process
@@ -33,14 +34,18 @@ def _step_times(name: str, samples: int) -> dict:
     noise = 1e-3 * rng.standard_normal((samples + 200, n))
     out = np.zeros(n)
     times = []
+    c0 = 0.0
     for k in range(samples + 200):
+        if k == 200:
+            c0 = time.process_time()
         t = k * dt
         q = ctl.reference(t)[0] + noise[k]
         t0 = time.perf_counter()
         ctl.step(q, t, out=out)
         if k >= 200:
             times.append(time.perf_counter() - t0)
-    return {**stats(times), "updates": ctl.n_updates}
+    cpu = (time.process_time() - c0) / samples          # includes the loop's reference and noise
+    return {**stats(times), "cpu_mean": cpu, "updates": ctl.n_updates}
 
 
 def _run_time(plant: str, t_end: float) -> tuple[float, float, bool]:
@@ -59,6 +64,7 @@ def measure(quick: bool = False) -> dict:
         key = name.replace("-", "_")
         out[f"step_{key}_us"] = s["median"] * 1e6
         out[f"step_{key}_p90_us"] = s["p90"] * 1e6
+        out[f"step_{key}_cpu_mean_us"] = s["cpu_mean"] * 1e6
         out[f"step_{key}_updates"] = s["updates"]
     t_end = 1.0 if quick else 15.0
     out["t_end_s"] = t_end

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..params import check, param
 
-__all__ = ["UrdfArmConfig", "urdf_model", "check_reference_limits", "ROBOT_CHOICES"]
+__all__ = ["ROBOT_CHOICES", "UrdfArmConfig", "check_reference_limits", "urdf_model"]
 
 ROBOT_CHOICES = ("", "ur5", "panda", "paper")
 

@@ -23,9 +23,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .robots_metrics import energy_share, gravity_columns, phase_errors, reference_rows, relative_errors
+from .robots_metrics import (
+    energy_share,
+    gravity_columns,
+    phase_errors,
+    reference_rows,
+    relative_errors,
+)
 
-__all__ = ["robots_section", "run_robot_scenarios", "add_parser", "run", "ARMS", "CONTROLLERS"]
+__all__ = ["ARMS", "CONTROLLERS", "add_parser", "robots_section", "run", "run_robot_scenarios"]
 
 ARMS = ("ur5", "panda")
 CONTROLLERS = ("pid", "pidac", "pidac-si")
@@ -66,9 +72,9 @@ def _ratio_lines(results, arm) -> list[str]:
                                     math.inf)["rms"]) for c in CONTROLLERS}
     r_dac, r_pid = rms["pidac-si"] / rms["pidac"], rms["pidac-si"] / rms["pid"]
     ok = bool(np.all(r_dac <= 0.5) and np.all(r_pid <= 0.1))
-    return [f"RMS after the change, PID-DAC+SI (gravity feedforward) / PID-DAC per joint: "
-            f"{_fmt(r_dac, 1, 2)}; / PID: {_fmt(r_pid, 1, 2)} (issue 11 target on the Panda: <= 0.5 and "
-            f"<= 0.1 on every joint: {'met' if ok else 'not met'})."]
+    return [(f"RMS after the change, PID-DAC+SI (gravity feedforward) / PID-DAC per joint: "
+             f"{_fmt(r_dac, 1, 2)}; / PID: {_fmt(r_pid, 1, 2)} (issue 11 target on the Panda: <= 0.5 and "
+             f"<= 0.1 on every joint: {'met' if ok else 'not met'}).")]
 
 
 def _identification_lines(results) -> list[str]:
@@ -79,15 +85,15 @@ def _identification_lines(results) -> list[str]:
     ctl = pidac.Controller.from_scenario(sc)
     t_id, dt = sc.reference.identification_phase, sc.simulation.dt
     sig0 = r.sigma_true_before
-    k_id = min(int(round(t_id / dt)) // sc.simulation.log_stride, r.sigma_hat.shape[0] - 1)
+    k_id = min(round(t_id / dt) // sc.simulation.log_stride, r.sigma_hat.shape[0] - 1)
     share = energy_share(model, reference_rows(ctl, 0.0, t_id, dt), sig0)
     big = np.flatnonzero(share >= 0.01)
     e_id = relative_errors(r.sigma_hat[k_id], sig0, big)
     grav = gravity_columns(model)
-    lines = [f"`{EXCITING}` (Panda, {model.base.rank} base parameters): at the end of the {t_id:g} s "
-             f"exciting phase, {len(big)} base parameters carry >= 1 % of the torque energy; their "
-             f"relative errors: median {np.median(e_id):.3g}, max {np.max(e_id):.3g} "
-             f"({int(np.sum(e_id <= 0.05))} of {len(big)} within 5 %; target: all).", ""]
+    lines = [(f"`{EXCITING}` (Panda, {model.base.rank} base parameters): at the end of the {t_id:g} s "
+              f"exciting phase, {len(big)} base parameters carry >= 1 % of the torque energy; their "
+              f"relative errors: median {np.median(e_id):.3g}, max {np.max(e_id):.3g} "
+              f"({int(np.sum(e_id <= 0.05))} of {len(big)} within 5 %; target: all)."), ""]
     lines += ["| parameter | energy share | relative error at t_id |", "|---|---|---|"]
     for i, e in sorted(zip(big, e_id), key=lambda x: -share[x[0]]):
         lines.append(f"| `{model.param_names[i][:60]}` | {share[i]:.3f} | {e:.3g} |")
@@ -97,10 +103,10 @@ def _identification_lines(results) -> list[str]:
         gshare = energy_share(model, reference_rows(ctl, tc, r.t[-1], dt), r.sigma_true, gravity_only=True)
         gbig = np.array([i for i in grav if gshare[i] >= 0.01], int)
         eg = np.max(np.abs(r.sigma_hat[m][:, gbig] - r.sigma_true[gbig]) / np.abs(r.sigma_true[gbig]), axis=0)
-        lines += ["", f"Gravity base parameters: {len(grav)}, of which {len(gbig)} carry >= 1 % of the gravity "
-                  f"torque energy after the change; from 3 s after the payload change to the end their worst "
-                  f"relative errors: median {np.median(eg):.3g}, max {np.max(eg):.3g} "
-                  f"({int(np.sum(eg <= 0.02))} of {len(gbig)} within 2 %; target: all)."]
+        lines += ["", (f"Gravity base parameters: {len(grav)}, of which {len(gbig)} carry >= 1 % of the "
+                       f"gravity torque energy after the change; from 3 s after the payload change to the end "
+                       f"their worst relative errors: median {np.median(eg):.3g}, max {np.max(eg):.3g} "
+                       f"({int(np.sum(eg <= 0.02))} of {len(gbig)} within 2 %; target: all).")]
     return lines
 
 
@@ -145,9 +151,9 @@ def robots_section(out_dir, t_end: float | None = None, plant: str | None = None
     out_dir = Path(out_dir)
     results = run_robot_scenarios(t_end, plant) if results is None else results
     lines = ["## URDF arms: UR5 and Panda (issue 11)", "",
-             "Pinocchio model (base parameters), plant "
-             f"`{results['ur5-pid'].meta['plant']}`; gains by the rule of `pidac/paper/robots_metrics.py` "
-             "(T·Kd/λ_j = 1, Kp = Kd·1/s, Ki = Kd/30 s⁻²); errors per joint, joint 1 first.", "",
+             (f"Pinocchio model (base parameters), plant `{results['ur5-pid'].meta['plant']}`; gains by "
+              "the rule of `pidac/paper/robots_metrics.py` (T·Kd/λ_j = 1, Kp = Kd·1/s, Ki = Kd/30 s⁻²); "
+              "errors per joint, joint 1 first."), "",
              "### Base parameters", ""] + _base_lines()
     for arm in ARMS:
         _figure(results, arm, out_dir / f"robots_{arm}_error.png")

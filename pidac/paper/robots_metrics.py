@@ -20,8 +20,15 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["effective_inertia", "rule_gains", "phase_errors", "energy_share", "gravity_columns",
-           "relative_errors", "reference_rows"]
+__all__ = [
+    "effective_inertia",
+    "energy_share",
+    "gravity_columns",
+    "phase_errors",
+    "reference_rows",
+    "relative_errors",
+    "rule_gains",
+]
 
 
 def effective_inertia(model, q0, amplitude, period, points: int = 101) -> np.ndarray:

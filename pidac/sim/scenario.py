@@ -21,7 +21,7 @@ import math
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import (BaseModel, ConfigDict, Discriminator, Field, PrivateAttr, Tag, ValidationError,
@@ -92,8 +92,7 @@ def _arm_kind(v) -> str:
 
 
 #: ``[arm]``: Table 1 or a URDF arm, told apart by the presence of ``robot`` / ``urdf``
-AnyArm = Annotated[Union[Annotated[Arm, Tag("[paper]")], Annotated[UrdfArm, Tag("[urdf]")]],
-                   Discriminator(_arm_kind)]
+AnyArm = Annotated[Annotated[Arm, Tag("[paper]")] | Annotated[UrdfArm, Tag("[urdf]")], Discriminator(_arm_kind)]
 Reference = section_model(ReferenceConfig)
 Controller = section_model(ControllerConfig)
 Faults = section_model(FaultConfig)
@@ -186,7 +185,7 @@ def _sampled_reference(ref, n: int, s: Simulation):
     """θ_d and θ̇_d (N, n) of a sine/multi-sine reference at every sample of the run."""
     from ..blocks.reference import pack_reference, reference_into
     rp, tab, out = pack_reference(ref, n), np.zeros((0, 3, n)), np.zeros((3, n))
-    k = max(1, int(round(s.t_end / s.dt)))
+    k = max(1, round(s.t_end / s.dt))
     rows = np.empty((k, 2, n))
     for i in range(k):
         reference_into(rp, tab, i * s.dt, out)
