@@ -28,7 +28,7 @@ from ..sim.output import check_json_path, write_json_atomic
 __all__ = ["run_bench", "format_table"]
 
 MODULES = ("bench_rls", "bench_controller", "bench_loop", "bench_alloc", "bench_many", "bench_compile",
-           "bench_analysis", "bench_urdf", "bench_sweep", "bench_rt")
+           "bench_analysis", "bench_urdf", "bench_robots", "bench_sweep", "bench_rt")
 
 
 def _load(name: str):
@@ -173,6 +173,18 @@ def _rows_rooms(r: dict, quick: bool) -> list[dict]:
                 rows.append(_row(f"{h:g} s Panda PD run, {name} plant", b[f"run_{name}_s"], "s",
                                  f"<= {tgt:g} s (15 s)", judge(full and b[f"run_{name}_s"] <= tgt), None,
                                  f"CPU {b[f'run_{name}_cpu_s']:.2f} s"))
+    if "bench_robots" in r:
+        b = r["bench_robots"]
+        if "step_panda_pidac_si_us" in b:
+            rows.append(_row("Panda PID-DAC+SI step, Controller.step", b["step_panda_pidac_si_us"], "µs",
+                             "<= 25 µs", judge(b["step_panda_pidac_si_us"] <= 25.0), None,
+                             f"PID-DAC {b.get('step_panda_pidac_us', float('nan')):.0f} µs"))
+        h = b.get("t_end_s", 15.0)
+        for plant, tgt in (("native", 5.0), ("mujoco", 3.0)):
+            if f"run_{plant}_s" in b:
+                rows.append(_row(f"{h:g} s Panda PID-DAC+SI run, {plant}", b[f"run_{plant}_s"], "s",
+                                 f"<= {tgt:g} s (15 s)", judge(h == 15.0 and b[f"run_{plant}_s"] <= tgt), None,
+                                 f"CPU {b[f'run_{plant}_cpu_s']:.2f} s"))
     if "bench_sweep" in r:
         b = r["bench_sweep"]
         if "scale" in b:

@@ -255,7 +255,7 @@ class Controller:
             S.M[...] = 0.0
             return 0
         if src == 0:
-            sig = nom
+            sig = None                    # the model's nominal σ: its fastest M (crba on a URDF model)
         elif src == 1 and not self._cheap_projection:
             sig, flags = self._mhat_sigma_costly(qm, nom, arm)
         elif src == 1:
