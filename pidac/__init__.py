@@ -27,7 +27,7 @@ __version__ = "0.2.0"
 _NAMES = {
     "Scenario": "sim.scenario", "ScenarioError": "sim.scenario", "load_scenario": "sim.scenario",
     "builtin_names": "sim.scenario", "simulate": "sim.simulate", "SimResult": "sim.result",
-    "simulate_many": "sim.batch", "Controller": "control.controller", "Flag": "control.flags",
+    "simulate_many": "sim.batch", "Controller": "control.controller", "Flag": "flags",
     "ArmParams": "models.paper_arm",
 }
 _MODULES = ("models", "blocks", "control", "plants", "sim", "paper", "bench")

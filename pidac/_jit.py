@@ -39,7 +39,7 @@ KERNEL_PACKAGES = ("models", "blocks", "control", "plants", "sim")
 def _source_hash() -> str:
     h = hashlib.sha1()
     here = Path(__file__).parent
-    files = [here / "_jit.py", here / "params.py"]
+    files = [here / "_jit.py", here / "params.py", here / "flags.py"]
     for pkg in KERNEL_PACKAGES:
         files += sorted((here / pkg).rglob("*.py"))
     for f in files:

@@ -57,6 +57,7 @@ def _run_time(plant: str, t_end: float) -> tuple[float, float, bool]:
 
 
 def measure(quick: bool = False) -> dict:
+    """The figures of the module docstring (``quick``: 300 steps and 1 s runs, targets not judged)."""
     out = {}
     samples = 300 if quick else 3000
     for name in SCENARIOS:
@@ -80,6 +81,7 @@ def measure(quick: bool = False) -> dict:
 
 
 def main(argv=None):
+    """Run standalone: ``python -m pidac.bench.bench_robots [--quick] [--json FILE]``."""
     standalone(lambda quick: measure(quick), __doc__, argv)
 
 

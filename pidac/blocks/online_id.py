@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._jit import njit
+from ..flags import Flag
 from ..params import check, code, param
 from .filters import SVFParams
 from .rls import rls_update
@@ -45,8 +46,8 @@ I = enum.IntEnum("I", [(k, i) for i, k in enumerate((
     "PROJECTION", "JMIN", "MARGIN", "EXCITATION"))])
 #: the identifier's scalar state
 ID_STATE = enum.IntEnum("ID_STATE", [("T_RESET", 0), ("DET_COUNT", 1), ("N_UPDATES", 2), ("N_RESETS", 3)])
-BIT_COVARIANCE_RESET = 32      # pidac.control.flags.Flag.COVARIANCE_RESET
-BIT_IDENTIFIER_RESTART = 256   # pidac.control.flags.Flag.IDENTIFIER_RESTART
+BIT_COVARIANCE_RESET = int(Flag.COVARIANCE_RESET)
+BIT_IDENTIFIER_RESTART = int(Flag.IDENTIFIER_RESTART)
 
 
 @dataclass(frozen=True)

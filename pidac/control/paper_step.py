@@ -30,12 +30,13 @@ from ..blocks.online_id import I, online_update
 from ..blocks.reference import reference_into
 from ..models.paper_arm import (gravity_into, inertia_into, inertia_is_pd, project_consistent,
                                 project_inertia, regressor_into, sgn, static_regressor_into)
+from ..flags import Flag
 from .layout import JV, MISC, PS, PV, RG, C, W
 from .phases import act, combine_static_columns, identification_signals, sense
 
 __all__ = ["paper_step", "paper_step_arrays", "paper_step_flat"]
 
-_MHAT_NOT_PD = 4
+_MHAT_NOT_PD = int(Flag.MHAT_NOT_PD)
 
 
 @njit(inline="always")

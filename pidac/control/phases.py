@@ -45,11 +45,13 @@ from ..blocks.filters import lpf_step, svf_reset, svf_step
 from ..blocks.kalman import kalman_reset, kalman_step
 from ..blocks.levant import levant_reset, levant_step
 from ..blocks.pid import pid_step
+from ..flags import Flag
 from .layout import MISC, C, W
 
 __all__ = ["sense", "identification_signals", "combine_static_columns", "act"]
 
-_NONFINITE_INPUT, _GLITCH, _SATURATED, _NONFINITE_OUTPUT, _RESYNC = 1, 2, 8, 16, 128
+_NONFINITE_INPUT, _GLITCH, _SATURATED, _NONFINITE_OUTPUT, _RESYNC = (
+    int(Flag.NONFINITE_INPUT), int(Flag.GLITCH), int(Flag.SATURATED), int(Flag.NONFINITE_OUTPUT), int(Flag.RESYNC))
 
 
 @njit(inline="always")

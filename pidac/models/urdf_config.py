@@ -80,6 +80,7 @@ class UrdfArmConfig:
         return opts
 
     def path(self) -> str:
+        """The URDF file: the robot's from example-robot-data, or ``urdf``."""
         from .robots import robot_urdf
         return robot_urdf(self.robot) if self.robot else self.urdf
 

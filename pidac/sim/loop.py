@@ -32,10 +32,13 @@ import numpy as np
 from .._jit import njit
 from ..blocks.reference import reference_into
 from ..control.layout import PS, W
+from ..flags import Flag
 from ..control.paper_step import paper_step_arrays
 from ..plants.native import clip_torque, rk4_advance
 from .faults import MAX_DELAY, actuator_delay, jitter_interval, sensor_read
 from .monitor import monitor_nonfinite, monitor_sample
+
+_DROPPED = int(Flag.DROPPED_SAMPLE)
 
 __all__ = ["LoopState", "Logs", "new_loop_state", "new_logs", "run_compiled", "run_python"]
 
@@ -114,7 +117,7 @@ def run_compiled(P, S, L, rp, rtab, fp, rnd, ev_t, ev_sigma, arm, lim, fmode, ep
         reference_into(rp, rtab, t, L.ref)
         flags = 0
         if sensor_read(k, t, x, fp, rnd, L.last_read, L.qs):
-            flags = 64                                     # dropped: actuator keeps the last command
+            flags = _DROPPED                               # dropped: actuator keeps the last command
             for j in range(n):
                 L.cmd[j] = L.last_cmd[j]
         else:
@@ -169,7 +172,7 @@ def run_python(plant, ctl, L: LoopState, fp, rnd, events, k0: int, k1: int, dt: 
         q = plant.q
         reference_into(ctl._rp, ctl._rtab, t, L.ref)
         if sensor_read(k, t, q, fp, rnd, L.last_read, L.qs):
-            flags = 64                                     # dropped: actuator keeps the last command
+            flags = _DROPPED                               # dropped: actuator keeps the last command
             L.cmd[:] = L.last_cmd
         else:
             flags = ctl.step_with_reference(L.qs, t, L.ref, L.cmd)

@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import njit
-from ..control.flags import INPUT_FAULTS
+from ..flags import INPUT_FAULTS, Flag
 
 __all__ = ["Monitor", "ST", "new_monitor", "monitor_sample", "monitor_state"]
 
@@ -31,7 +31,7 @@ __all__ = ["Monitor", "ST", "new_monitor", "monitor_sample", "monitor_state"]
 ST = enum.IntEnum("ST", [(k, i) for i, k in enumerate((
     "NONFINITE", "FIRST_NONFINITE", "ASYM", "PDFAIL", "FIRST_PDFAIL", "MINPIV", "FLAGS", "NSAT",
     "NFAULT", "NMHAT", "N"))])
-_INPUT = int(INPUT_FAULTS)
+_INPUT, _SAT, _MHAT = int(INPUT_FAULTS), int(Flag.SATURATED), int(Flag.MHAT_NOT_PD)
 
 
 class Monitor(NamedTuple):
@@ -77,9 +77,9 @@ def monitor_sample(mon, k, flags, ref, q_true, tau, sigma, P):
     st = mon.st
     st[ST.N] += 1.0
     st[ST.FLAGS] = float(int(st[ST.FLAGS]) | flags)
-    if flags & 8:
+    if flags & _SAT:
         st[ST.NSAT] += 1.0
-    if flags & 4:
+    if flags & _MHAT:
         st[ST.NMHAT] += 1.0
     if flags & _INPUT:
         st[ST.NFAULT] += 1.0
