@@ -19,10 +19,11 @@ from ..blocks.filters import LowPassParams
 from ..blocks.online_id import IdentificationConfig
 from ..blocks.pid import PIDParams
 from ..params import check, param
+from .law_config import LAW_KINDS, LawConfig
 
 __all__ = ["ControllerConfig", "IdentificationConfig", "KINDS", "MASS_SOURCES", "FALLBACKS", "FEEDFORWARDS"]
 
-KINDS = ("pid", "pidac")
+KINDS = ("pid", "pidac") + LAW_KINDS      # the baselines: pidac.control.law_controller
 MASS_SOURCES = ("nominal", "estimate", "oracle", "zero", "scaled-true")
 FALLBACKS = ("none", "projection", "nominal")
 FEEDFORWARDS = ("none", "gravity", "gravity+friction")
@@ -88,6 +89,7 @@ class ControllerConfig:
     encoder_rounding: str = param("round", doc="mid-tread rounding or a truncating counter",
                                   choices=("round", "floor"))
     identification: IdentificationConfig = IdentificationConfig()
+    law: LawConfig = LawConfig()
 
     def __post_init__(self):
         for name in ("kp", "ki", "kd", "esds_ur2", "esds_s", "esds_phi", "torque_limit"):
@@ -105,6 +107,19 @@ class ControllerConfig:
         if (self.mass_matrix == "estimate" or self.feedforward != "none") and not i.enabled:
             raise ValueError(f"mass_matrix = '{self.mass_matrix}' / feedforward = '{self.feedforward}' "
                              "need [controller.identification] enabled = true")
+        if self.kind in LAW_KINDS:
+            self._check_law()
+
+    def _check_law(self) -> None:
+        """The combinations the baseline laws do not have (one-line errors)."""
+        if self.kind in ("ctc", "pd-gravity") and self.mass_matrix == "zero":
+            raise ValueError(f"kind = '{self.kind}' needs a model: mass_matrix = 'zero' has none")
+        if self.kind == "pd-gravity" and self.mass_matrix == "scaled-true":
+            raise ValueError("kind = 'pd-gravity' uses ĝ only: mass_matrix 'scaled-true' does not apply")
+        if self.kind == "slotine-li" and self.identification.enabled:
+            raise ValueError("kind = 'slotine-li' adapts its own σ̂: [controller.identification] must be disabled")
+        if self.feedforward != "none":
+            raise ValueError(f"kind = '{self.kind}': controller.feedforward is for pid and pidac only")
 
     def per_joint(self) -> dict[str, tuple]:
         """The per-joint tuples (name → value), to check against the model's n."""
@@ -147,7 +162,13 @@ class ControllerConfig:
         return EncoderParams(self.encoder_resolution, self.encoder_rounding)
 
     def label(self) -> str:
-        """A short name: pid, pid+ff, pidac, pidac-si, pidac-oracle ..."""
+        """A short name: pid, pid+ff, pidac, pidac-si, pidac-oracle, ctc-oracle, tdc ..."""
+        if self.kind == "ctc":
+            return f"ctc-{self.mass_matrix}"
+        if self.kind == "pd-gravity":
+            return self.kind + ("" if self.mass_matrix == "nominal" else f"-{self.mass_matrix}")
+        if self.kind in LAW_KINDS:
+            return self.kind
         if self.kind == "pid":
             return "pid" + ("+ff" if self.feedforward != "none" else "")
         if self.mass_matrix == "estimate":

@@ -22,6 +22,9 @@ class Flag(enum.IntFlag):
     DROPPED_SAMPLE = 64      #: the sample was dropped (loop fault): the actuator kept its command
     RESYNC = 128             #: a persistent jump was accepted as the new level; differentiators restarted
     IDENTIFIER_RESTART = 256  #: a non-finite identifier update: restarted at σ0, P0
+    LAW_ESTIMATE_RESET = 512  #: a baseline law's own estimate was reset or its update skipped (INDI: Ĝ
+                              #: non-finite or singular, back to G0; Slotine-Li: a non-finite σ̂ update)
+    LAW_PROJECTED = 1024     #: Slotine-Li: a parameter estimate was clamped to its projection box
 
 
 #: bits that mean a bad signal or a lost sample (not saturation, resets or the M̂ fallback)

@@ -49,8 +49,11 @@ def controller_from_scenario(scenario, *, reference=None) -> Controller:
     """The controller a scenario describes, with its reference inside."""
     sc = resolve(scenario)
     ref = reference_table(sc, reference, _n_samples(sc))
+    cls = Controller
+    if sc.controller.kind not in ("pid", "pidac"):      # the baselines: pidac.control.law_controller
+        from ..control.law_controller import LawController as cls
     try:
-        return Controller(sc.controller.runtime(), sc.arm.runtime(), dt=sc.simulation.dt, reference=ref)
+        return cls(sc.controller.runtime(), sc.arm.runtime(), dt=sc.simulation.dt, reference=ref)
     except ValueError as e:
         raise ScenarioError(f"{sc.name}: {e}") from None
 
