@@ -160,7 +160,7 @@ def _cmd_bench(a) -> int:
 
 # rooms that bring their own subcommands: each module has add_parser(subparsers) and run(args)
 _EXTENSIONS = {"sweep.cli": ("sweep",), "rt.cli": ("plant-server", "control"),
-               "analysis.cli": ("analyze", "tune")}
+               "analysis.cli": ("analyze", "tune"), "paper.compare_report": ("compare",)}
 
 
 def _dispatch(a) -> int:
