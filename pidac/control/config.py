@@ -12,16 +12,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..blocks.dac import LPF_POSITIONS, MEMORIES
 from ..blocks.encoder import PAPER_RESOLUTION, EncoderParams
 from ..blocks.esds import ESDSParams
-from ..blocks.dac import LPF_POSITIONS, MEMORIES
 from ..blocks.filters import LowPassParams
 from ..blocks.online_id import IdentificationConfig
 from ..blocks.pid import PIDParams
 from ..params import check, param
 from .law_config import LAW_KINDS, LawConfig
 
-__all__ = ["ControllerConfig", "IdentificationConfig", "KINDS", "MASS_SOURCES", "FALLBACKS", "FEEDFORWARDS"]
+__all__ = ["FALLBACKS", "FEEDFORWARDS", "KINDS", "MASS_SOURCES", "ControllerConfig", "IdentificationConfig"]
 
 KINDS = ("pid", "pidac") + LAW_KINDS      # the baselines: pidac.control.law_controller
 MASS_SOURCES = ("nominal", "estimate", "oracle", "zero", "scaled-true")

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 from ..params import check, param
 
-__all__ = ["LawConfig", "LAW_KINDS"]
+__all__ = ["LAW_KINDS", "LawConfig"]
 
 #: controller kinds built by :class:`pidac.control.law_controller.LawController`
 LAW_KINDS = ("ctc", "pd-gravity", "tdc", "indi", "slotine-li")

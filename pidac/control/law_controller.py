@@ -36,14 +36,19 @@ from ..blocks.online_id import I, online_update
 from .config import MASS_SOURCES as _MASS
 from .controller import Controller
 from .flags import Flag
-from .layout import JV, MISC, PS, PV, RG, C, W
 from .law_config import LAW_KINDS
 from .law_setup import build_law
 from .laws.ctc import ctc_law
 from .laws.indi import FLAG_G_RESET, indi_law
 from .laws.pd_gravity import pd_gravity_law
-from .laws.slotine_li import FLAG_PROJECTED, FLAG_SKIPPED, slotine_li_law, slotine_li_reference
+from .laws.slotine_li import (
+    FLAG_PROJECTED,
+    FLAG_SKIPPED,
+    slotine_li_law,
+    slotine_li_reference,
+)
 from .laws.tdc import tdc_law
+from .layout import JV, MISC, PS, PV, RG, C, W
 from .phases import combine_static_columns, identification_signals, sense
 
 __all__ = ["LawController", "law_flags"]

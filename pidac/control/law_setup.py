@@ -21,7 +21,7 @@ import numpy as np
 from ..blocks.reference import reference_into
 from ..models.paper_arm import ArmParams
 from .laws.ctc import CTCParams
-from .laws.gains import GainRule, Gains, paper_arm_gains
+from .laws.gains import GainRule, Gains
 from .laws.indi import INDIParams
 from .laws.pd_gravity import PDGravityParams
 from .laws.slotine_li import SlotineLiParams
@@ -63,7 +63,7 @@ def reference_regressor(model):
 
 def reference_samples(rp, rtab, n: int, dt: float, horizon: float = 5.0) -> np.ndarray:
     """[θ_d, θ̇_d, θ̈_d] (k, 3, n) at t = 0, T, .. < horizon [s] (the table's length if shorter)."""
-    k = max(1, int(round(horizon / dt)))
+    k = max(1, round(horizon / dt))
     if rtab.shape[0] > 0:
         k = min(k, rtab.shape[0])
     out = np.zeros((k, 3, n))

@@ -34,7 +34,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-__all__ = ["CompareError", "FAULTS", "controllers", "measure", "run_metrics", "torque_hf_rms"]
+__all__ = ["FAULTS", "CompareError", "controllers", "measure", "run_metrics", "torque_hf_rms"]
 
 FAULTS = {"delay-1": {"delay": 1}, "noise-0.5mrad": {"noise_std": 5e-4}, "dropped-1%": {"drop_prob": 0.01}}
 PERTURBATION = 1e-6                 # rad, as pidac.paper.studies

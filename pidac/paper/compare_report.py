@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-__all__ = ["add_parser", "run", "targets", "verdicts", "write", "markdown"]
+__all__ = ["add_parser", "markdown", "run", "targets", "verdicts", "write"]
 
 REQUIRED = ("controller", "plant", "robot", "diverged", "rms_error", "rms_error_after_change", "max_error",
             "torque_rms", "torque_hf_rms", "step_us")
@@ -82,7 +82,7 @@ def verdicts(rows) -> list[dict]:
             aa, ba = _norm(r["rms_error_after_change"]), _norm(ref["rms_error_after_change"])
             if r["diverged"]:
                 text = f"{r['controller']} diverged in {r['diverged']} of {r['seeds']} seeds; PID-DAC did not" \
-                    if not ref["diverged"] else f"both diverged in some seeds"
+                    if not ref["diverged"] else "both diverged in some seeds"
                 better = not ref["diverged"]
             else:
                 better = a > b
@@ -111,12 +111,12 @@ def _num(v, fmt="{:.3g}") -> str:
 def markdown(data: dict) -> str:
     rows = data["rows"]
     md = [f"# PID-DAC among its peers ({data['robot']} arm)", "",
-          f"{data['seeds']} seeds, plants: {', '.join(data['plants'])}; errors in mrad per joint (j1 / j2), "
-          "mean over seeds (max: the max over seeds); — = diverged. Gains of the baselines by the one rule "
-          "(pidac.control.laws.gains).", "",
-          "| controller | plant | diverged | RMS | RMS before change | RMS after change | max | max after | "
-          "τ RMS [N m] | τ >20 Hz RMS [N m] | step [µs] | step, Python [µs] | loop [µs/sample] | limit cycles | "
-          "worst fault (RMS, mrad) |",
+          (f"{data['seeds']} seeds, plants: {', '.join(data['plants'])}; errors in mrad per joint (j1 / j2), "
+           "mean over seeds (max: the max over seeds); — = diverged. Gains of the baselines by the one rule "
+           "(pidac.control.laws.gains)."), "",
+          ("| controller | plant | diverged | RMS | RMS before change | RMS after change | max | max after | "
+           "τ RMS [N m] | τ >20 Hz RMS [N m] | step [µs] | step, Python [µs] | loop [µs/sample] | limit cycles | "
+           "worst fault (RMS, mrad) |"),
           "|" + "---|" * 15]
     for r in rows:
         wf = "—" if r["worst_fault_rms_error"] is None else f"{r['worst_fault_rms_error'] * 1e3:.3g}"
@@ -130,10 +130,10 @@ def markdown(data: dict) -> str:
     md += [f"| {t['target']} | {t['measured']} | {'yes' if t['met'] else 'no'} |" for t in data["targets"]]
     md += ["", "## Verdict: PID-DAC against each controller", ""]
     md += [f"- {v['plant']}, {v['baseline']}: {v['verdict']}" for v in data["verdicts"]]
-    md += ["", "Compute: step = the controller's step(q, t) from Python on recorded angles (the compiled "
-           "kernel for PID / PID-DAC on the paper arm); step, Python = PID / PID-DAC composed from Python; "
-           "loop = a whole pidac.simulate run over its samples (compiled loop for PID / PID-DAC on the native "
-           "plant), plant included. Timings depend on the machine and its load.", ""]
+    md += ["", ("Compute: step = the controller's step(q, t) from Python on recorded angles (the compiled "
+                "kernel for PID / PID-DAC on the paper arm); step, Python = PID / PID-DAC composed from Python; "
+                "loop = a whole pidac.simulate run over its samples (compiled loop for PID / PID-DAC on the "
+                "native plant), plant included. Timings depend on the machine and its load."), ""]
     return "\n".join(md)
 
 

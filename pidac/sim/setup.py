@@ -16,7 +16,7 @@ from .faults import fault_pack
 from .scenario import Scenario, ScenarioError, load_scenario
 from .trajectory import TrajectoryError, check_table, load_samples, table_from_callable
 
-__all__ = ["Run", "setup_run", "controller_from_scenario", "make_plant", "resolve"]
+__all__ = ["Run", "controller_from_scenario", "make_plant", "resolve", "setup_run"]
 
 
 def resolve(scenario) -> Scenario:

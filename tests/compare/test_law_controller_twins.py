@@ -14,7 +14,13 @@ import dataclasses
 
 import numpy as np
 import pytest
-from reference.baselines_naive import CTCNaive, INDINaive, PDGravityNaive, SlotineLiNaive, TDCNaive
+from reference.baselines_naive import (
+    CTCNaive,
+    INDINaive,
+    PDGravityNaive,
+    SlotineLiNaive,
+    TDCNaive,
+)
 from reference.naive import eq4_h, eq4_J, eq4_M
 
 import pidac
