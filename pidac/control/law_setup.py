@@ -83,8 +83,8 @@ def _key(a) -> tuple:
 
 
 def _rule_gains(cfg, model, dt: float, arm: np.ndarray, refs: np.ndarray, rule: GainRule) -> Gains:
-    stages = tuple((e.ur2, e.s, e.phi) for e in (cfg.esds_params(1, dt), cfg.esds_params(2, dt)))
-    stages = tuple(tuple(float(np.min(v)) for v in st) for st in stages)
+    stages = tuple(tuple(float(np.min(v)) for v in (e.ur2, e.s, e.phi))
+                   for e in (cfg.esds_params(1, dt), cfg.esds_params(2, dt)))
     n = model.n
     if isinstance(model, ArmParams):
         J = model.base_params()
@@ -111,23 +111,25 @@ def build_law(cfg, model, dt: float, arm, rp, rtab) -> LawSetup:
     ex = law.explicit
     ilim = math.inf if cfg.integral_limit is None else cfg.integral_limit
     yfun = None
+    p: Any
     if kind == "ctc":
         if explicit:
             p = CTCParams(kp=ex("kp", n), kd=ex("kd", n), ki=ex("ki", n, 0.0), dt=dt, integral_limit=ilim)
         else:
+            assert g is not None
             c = g.ctc()
             p = CTCParams(kp=c.kp, kd=c.kd, ki=c.ki, dt=dt, integral_limit=ilim)
     elif kind == "pd-gravity":
-        p = PDGravityParams(kp=ex("kp", n), kd=ex("kd", n)) if explicit else g.pd_gravity()
+        p = PDGravityParams(kp=ex("kp", n), kd=ex("kd", n)) if g is None else g.pd_gravity()
     elif kind in ("tdc", "indi"):
         M0 = _centre_inertia(model, arm, refs) if g is None else np.array(g.M0)
-        kp, kd = (ex("kp", n), ex("kd", n)) if explicit else (g.omega ** 2, 2 * g.zeta * g.omega)
+        kp, kd = (ex("kp", n), ex("kd", n)) if g is None else (g.omega ** 2, 2 * g.zeta * g.omega)
         if kind == "tdc":
-            c = law.tdc_mbar_scale if law.tdc_mbar_scale is not None else (g.tdc_c if g else 0.0)
-            if not c > 0:
+            scale = law.tdc_mbar_scale if law.tdc_mbar_scale is not None else (g.tdc_c if g else 0.0)
+            if not scale > 0:
                 raise ValueError("kind = 'tdc': the gain rule found no stable M̄ = c·M̂(θ0); set "
                                  "controller.law.tdc_mbar_scale")
-            p = TDCParams(kp=kp, kd=kd, Mbar=c * M0, accel_delay=law.tdc_accel_delay)
+            p = TDCParams(kp=kp, kd=kd, Mbar=scale * M0, accel_delay=law.tdc_accel_delay)
         else:
             cut = law.indi_cutoff_hz if law.indi_cutoff_hz is not None else (
                 g.omega / (2 * math.pi) if g else 4.0)

@@ -52,7 +52,7 @@ def _scenario_error():
     return ScenarioError
 
 
-class CompareError(_scenario_error()):
+class CompareError(_scenario_error()):  # type: ignore[misc]
     """Bad input to ``pidac compare`` (one-line message; the CLI prints it, exit 2)."""
 
 
@@ -64,7 +64,7 @@ def _rule_pid(sc) -> dict:
     return {"kind": "pid", "lpf_position": "none", "kp": list(p.kp), "ki": list(p.ki), "kd": list(p.kd)}
 
 
-def controllers(robot: str = "paper") -> list[tuple[str, object]]:
+def controllers(robot: str = "paper") -> list:
     """(label, Scenario) of every controller on ``robot``'s task; CompareError if it has none."""
     from ..sim.scenario import builtin_names, load_scenario
     if robot not in ROBOTS:
