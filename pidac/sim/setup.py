@@ -17,7 +17,7 @@ from .faults import fault_pack
 from .scenario import Scenario, ScenarioError, load_scenario
 from .trajectory import TrajectoryError, check_table, load_samples, table_from_callable
 
-__all__ = ["Run", "setup_run", "controller_from_scenario", "make_plant", "resolve"]
+__all__ = ["Run", "controller_from_scenario", "make_plant", "resolve", "setup_run"]
 
 
 def resolve(scenario) -> Scenario:
@@ -50,8 +50,11 @@ def controller_from_scenario(scenario, *, reference=None) -> Controller:
     """The controller a scenario describes, with its reference inside."""
     sc = resolve(scenario)
     ref = reference_table(sc, reference, _n_samples(sc))
+    cls = Controller
+    if sc.controller.kind not in ("pid", "pidac"):      # the baselines: pidac.control.law_controller
+        from ..control.law_controller import LawController as cls
     try:
-        return Controller(sc.controller.runtime(), sc.arm.runtime(), dt=sc.simulation.dt, reference=ref)
+        return cls(sc.controller.runtime(), sc.arm.runtime(), dt=sc.simulation.dt, reference=ref)
     except ValueError as e:
         raise ScenarioError(f"{sc.name}: {e}") from None
 

@@ -36,4 +36,4 @@ def test_log_is_bit_identical_to_the_recorded_one(name):
 def test_every_builtin_has_a_recorded_log_or_is_new_since():
     new_since = {"fig7-pidac-vertical-tuned", "fig8-pidac-si-vertical-tuned"}
     missing = set(pidac.builtin_names()) - set(GOLDEN) - new_since
-    assert not {m for m in missing if not m.startswith(("ur5-", "panda-"))}, missing
+    assert not {m for m in missing if not m.startswith(("ur5-", "panda-", "compare-"))}, missing
