@@ -87,13 +87,15 @@ def controllers(robot: str = "paper") -> list:
              ("pd-gravity", {"kind": "pd-gravity"}), ("tdc", {"kind": "tdc"}), ("indi", {"kind": "indi"}),
              ("indi-columns", {"kind": "indi", "law": {"indi_estimate": "columns"}}),
              ("slotine-li", {"kind": "slotine-li"}))
+    from ..sim.setup import controller_from_scenario
     out = []
     for label, c in kinds:
         try:
-            out.append((label, base.with_(controller={"mass_matrix": "nominal", **c,
-                                                      "identification": {"enabled": False}})))
+            sc = base.with_(controller={"mass_matrix": "nominal", **c, "identification": {"enabled": False}})
+            controller_from_scenario(sc)      # built once: a kind the model cannot run is left out
         except ValueError:
-            continue                # a kind this robot's model cannot run (e.g. no Slotine-Li regressor)
+            continue                # e.g. no Slotine-Li regressor for a URDF model
+        out.append((label, sc))
     return out
 
 

@@ -57,14 +57,18 @@ class Execution:
             return
         run, ctl, s = self.run, self.run.controller, self.run.scenario.simulation
         if self.compiled:
-            done, div = run_compiled(ctl.params, ctl.state, self.loop, ctl._rp, ctl._rtab, run.fp, run.rnd,
-                                     self.ev_t, self.ev_sigma, self.arm, self.lim, FRICTION_CODES[s.friction],
-                                     s.friction_eps, s.dt, s.substeps, self.x, self.done, k1, s.bound,
-                                     self.stride, self.logs, self.monitor)
+            done, div = run_compiled(*self.compiled_args(k1))
         else:
             done, div = run_python(self.plant, ctl, self.loop, run.fp, run.rnd, run.events, self.done, k1,
                                    s.dt, s.bound, self.stride, self.logs, self.observers)
         self.done, self.diverged = int(done), bool(div)
+
+    def compiled_args(self, k1: int) -> tuple:
+        """The arguments of :func:`pidac.sim.loop.run_compiled` for samples done..k1-1."""
+        run, ctl, s = self.run, self.run.controller, self.run.scenario.simulation
+        return (ctl.params, ctl.state, self.loop, ctl._rp, ctl._rtab, run.fp, run.rnd, self.ev_t, self.ev_sigma,
+                self.arm, self.lim, FRICTION_CODES[s.friction], s.friction_eps, s.dt, s.substeps, self.x,
+                self.done, k1, s.bound, self.stride, self.logs, self.monitor)
 
     def result(self) -> SimResult:
         """The logged samples so far as a :class:`SimResult` (stopped at divergence, if any)."""
