@@ -201,38 +201,45 @@ class Controller:
 
     def _compose(self, q, t: float, ref, out) -> int:
         """The phases around the model's methods (module docstring)."""
-        P, S, model = self.params, self.state, self.model
+        P, S = self.params, self.state
         svf_on = P.idc[I.SIGNALS] != 0.0
-        wk, Lam = S.work, S.regs[RG.LAM]
+        wk = S.work
         self._t_now = t
         flags, ok, just_started = sense(P.cfg, svf_on, P.esds_v, P.esds_a, S.esds[0], S.esds[1], P.dif, S.dif,
                                         S.misc, wk, S.svf, q, ref, out)
         if not ok:
             return int(flags)
         if P.idc[I.ENABLED] != 0.0:
-            A, B = P.svf[0:4], P.svf[4]
-            identification_signals(svf_on, A, B, P.jvec[JV.ARM], wk, S.svf, S.misc)
-            Lam[...] = model.regressor(wk[W.QF], wk[W.DQF], wk[W.DDQF])
-            if svf_on and P.idc[I.FILTER_COLUMNS] != 0.0:
-                S.regs[RG.YS] = model.static_regressor(wk[W.QM], wk[W.VEL])
-                S.regs[RG.YS_F] = model.static_regressor(wk[W.QF], wk[W.DQF])
-                combine_static_columns(A, B, Lam, S.svf, S.regs[RG.YS], S.regs[RG.YS_F])
-            f, updated = online_update(P.idc, S.sigma, S.P, S.rls_w, Lam, wk[W.TAU_ID], S.id_ms,
-                                       P.pvec[PV.SIG0], P.pvec[PV.PDIR], P.pvec[PV.FMASK], t,
-                                       not just_started, S.misc[MISC.AMAX])
-            flags |= f
-            if updated and P.idc[I.PROJECTION] != 0.0:
-                Pc = S.P if P.idc[I.PROJECTION] >= 2.0 else None
-                if self._cheap_projection:
-                    S.sigma[...] = model.project(S.sigma, Pc, jmin=P.idc[I.JMIN], margin=P.idc[I.MARGIN])
-                elif self._projection_due(t) and not model.mass_is_pd(S.sigma, wk[W.QM]):
-                    S.sigma[...] = self._project_costly(S.sigma, Pc, t)
+            flags |= self._identify(t, svf_on, just_started)
         have_ff = P.cfg[C.FEEDFORWARD] > 0.0
         if have_ff:
             self._feedforward(ref)
         if P.cfg[C.KIND] != 0.0:
             flags |= self._mass()
         return int(flags | act(P.cfg, P.pid, P.lpf, P.jvec[JV.TLIM], wk, S.M, ref, have_ff, out))
+
+    def _identify(self, t: float, svf_on: bool, just_started: bool) -> int:
+        """Step 5 around the model: Λ at the identification signals (static columns filtered as
+        columns with ``filter_columns``), the identifier, the model's projection; fault bits."""
+        P, S, model = self.params, self.state, self.model
+        wk, Lam = S.work, S.regs[RG.LAM]
+        A, B = P.svf[0:4], P.svf[4]
+        identification_signals(svf_on, A, B, P.jvec[JV.ARM], wk, S.svf, S.misc)
+        Lam[...] = model.regressor(wk[W.QF], wk[W.DQF], wk[W.DDQF])
+        if svf_on and P.idc[I.FILTER_COLUMNS] != 0.0:
+            S.regs[RG.YS] = model.static_regressor(wk[W.QM], wk[W.VEL])
+            S.regs[RG.YS_F] = model.static_regressor(wk[W.QF], wk[W.DQF])
+            combine_static_columns(A, B, Lam, S.svf, S.regs[RG.YS], S.regs[RG.YS_F])
+        f, updated = online_update(P.idc, S.sigma, S.P, S.rls_w, Lam, wk[W.TAU_ID], S.id_ms,
+                                   P.pvec[PV.SIG0], P.pvec[PV.PDIR], P.pvec[PV.FMASK], t,
+                                   not just_started, S.misc[MISC.AMAX])
+        if updated and P.idc[I.PROJECTION] != 0.0:
+            Pc = S.P if P.idc[I.PROJECTION] >= 2.0 else None
+            if self._cheap_projection:
+                S.sigma[...] = model.project(S.sigma, Pc, jmin=P.idc[I.JMIN], margin=P.idc[I.MARGIN])
+            elif self._projection_due(t) and not model.mass_is_pd(S.sigma, wk[W.QM]):
+                S.sigma[...] = self._project_costly(S.sigma, Pc, t)
+        return int(f)
 
     def _feedforward(self, ref) -> None:
         P, S = self.params, self.state

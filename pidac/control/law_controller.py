@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..blocks.online_id import I, online_update
+from ..blocks.online_id import I
 from .config import MASS_SOURCES as _MASS
 from .controller import Controller
 from .flags import Flag
@@ -48,8 +48,8 @@ from .laws.slotine_li import (
     slotine_li_reference,
 )
 from .laws.tdc import tdc_law
-from .layout import JV, MISC, PS, PV, RG, C, W
-from .phases import combine_static_columns, identification_signals, sense
+from .layout import JV, PS, PV, C, W
+from .phases import sense
 
 __all__ = ["LawController", "law_flags"]
 
@@ -124,25 +124,6 @@ class LawController(Controller):
         return int(flags | self._safety(tau, out))
 
     # ---- phases
-    def _identify(self, t: float, svf_on: bool, just_started: bool) -> int:
-        """The identification phase of :meth:`Controller.step_with_reference`, unchanged."""
-        P, S, model = self.params, self.state, self.model
-        wk, Lam = S.work, S.regs[RG.LAM]
-        A, B = P.svf[0:4], P.svf[4]
-        identification_signals(svf_on, A, B, P.jvec[JV.ARM], wk, S.svf, S.misc)
-        Lam[...] = model.regressor(wk[W.QF], wk[W.DQF], wk[W.DDQF])
-        if svf_on and P.idc[I.FILTER_COLUMNS] != 0.0:
-            S.regs[RG.YS] = model.static_regressor(wk[W.QM], wk[W.VEL])
-            S.regs[RG.YS_F] = model.static_regressor(wk[W.QF], wk[W.DQF])
-            combine_static_columns(A, B, Lam, S.svf, S.regs[RG.YS], S.regs[RG.YS_F])
-        f, updated = online_update(P.idc, S.sigma, S.P, S.rls_w, Lam, wk[W.TAU_ID], S.id_ms,
-                                   P.pvec[PV.SIG0], P.pvec[PV.PDIR], P.pvec[PV.FMASK], t,
-                                   not just_started, S.misc[MISC.AMAX])
-        if updated and P.idc[I.PROJECTION] != 0.0:
-            Pc = S.P if P.idc[I.PROJECTION] >= 2.0 else None
-            S.sigma[...] = model.project(S.sigma, Pc, jmin=P.idc[I.JMIN], margin=P.idc[I.MARGIN])
-        return int(f)
-
     def _model_sigma(self):
         """(σ, rotor inertia, flags) the model phase evaluates M̂, ĥ, ĝ with (``mass_matrix``)."""
         P, S = self.params, self.state
