@@ -226,7 +226,9 @@ def fault_table(out: str | Path, t_end: float = 15.0, seeds: int = 3, scenarios=
     from ..sim.output import atomic_dir, check_writable, to_json
     out = check_writable(out)
     if scenarios is not None:
-        scenarios = {str(s): str(s) for s in scenarios if load_scenario(s)}   # each checked before running
+        for name in scenarios:           # each checked before anything runs
+            load_scenario(name)
+        scenarios = {str(name): str(name) for name in scenarios}
     rows = fault_rows(t_end=t_end, seeds=seeds, scenarios=scenarios)
     lines = ["# Fault table", ""] + _intro(t_end, seeds, scenarios) + [markdown_table(rows), "", "Fault definitions:", ""]
     lines += [f"- `{f.name}`: {f.description}" for f in FAULTS]

@@ -33,26 +33,12 @@ from typing import Literal
 
 import numpy as np
 
+from .mujoco import INTEGRATORS, _mujoco, _set_stat
 from .pinocchio import check_sampling
 
 __all__ = ["PAYLOAD_BODY", "MujocoUrdfPlant", "urdf_spec"]
 
 PAYLOAD_BODY = "pidac_payload"
-INTEGRATORS = ("RK4", "Euler", "implicitfast", "implicit")
-
-
-def _mujoco():
-    try:
-        import mujoco
-    except ImportError as exc:  # pragma: no cover - exercised only without mujoco
-        raise ImportError("MuJoCo is not installed: pip install mujoco") from exc
-    return mujoco
-
-
-def _set_stat(mj, m, s) -> None:
-    """model.stat after a run-time edit: the paper arm plant's recomputation (one place)."""
-    from .mujoco import _set_stat as paper_set_stat
-    paper_set_stat(mj, m, s)
 
 
 def _lock(mj, spec, name: str, value: float) -> None:
