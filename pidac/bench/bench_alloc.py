@@ -35,6 +35,9 @@ def _counts(ns=(100, 7500)) -> dict:
     import numpy as np  # noqa: F401  (left as written: imported before the counts start)
     from numba.core.runtime import rtsys
 
+    import gc
+
+    from pidac._jit import compiled_entry
     from pidac.sim.loop import run_compiled
     from pidac.sim.scenario import load_scenario
     from pidac.sim.setup import setup_run
@@ -45,15 +48,21 @@ def _counts(ns=(100, 7500)) -> dict:
         for n in ns:
             run = setup_run(sc.with_(simulation={"t_end": n * sc.simulation.dt}))
             args = Execution(run, stride=1, log_sigma=True).compiled_args(n)
+            # the compiled function itself: the dispatcher's type resolution of the argument
+            # tuples allocates Python objects of varying size, which is not the loop's doing
+            fn = compiled_entry(run_compiled, args)
             if warm:
-                run_compiled(*args)
+                fn(*args)
                 continue
+            gc.collect()
+            gc.disable()
             a0 = rtsys.get_allocation_stats()
             tracemalloc.start()
             base = tracemalloc.get_traced_memory()[0]
-            done, div = run_compiled(*args)          # the compiled loop alone, as before the restructure
+            done, div = fn(*args)
             peak = tracemalloc.get_traced_memory()[1] - base
             tracemalloc.stop()
+            gc.enable()
             a1 = rtsys.get_allocation_stats()
             out[n] = {"samples": int(done), "nrt_alloc": a1.alloc - a0.alloc,
                       "nrt_free": a1.free - a0.free, "tracemalloc_peak_bytes": int(peak)}
