@@ -7,7 +7,8 @@ by scipy.signal.butter (bilinear transform with pre-warping, so the -3 dB point 
 
 State-variable filter (identification, not in the paper): F(s) = ω⁴ / (s + ω)⁴ realized in
 controllable form, states [y_f, ẏ_f, ÿ_f, y⃛_f] of the filtered signal, discretized exactly
-(zero-order hold, scipy.signal.cont2discrete):  z(k+1) = A_d z(k) + B_d u(k).
+(zero-order hold, :func:`pidac.blocks.zoh.zoh`, the same bits on every machine):
+z(k+1) = A_d z(k) + B_d u(k).
 Its first three states are F·y, s·F·y, s²·F·y: filtered angle, velocity and an acceleration
 whose path still rolls off (relative degree 2), so Λ can be built from them consistently with
 F·τ (the same filter on both sides of Λσ = τ).
@@ -22,6 +23,7 @@ import numpy as np
 
 from .._jit import njit
 from .subnormal import flush
+from .zoh import zoh
 
 __all__ = ["LowPassParams", "LowPass", "lpf_step", "lpf_reset", "SVFParams", "SVF", "svf_step",
            "svf_reset"]
@@ -144,9 +146,8 @@ def _svf_matrices(cutoff_hz: float, dt: float):
     A[0, 1] = A[1, 2] = A[2, 3] = 1.0
     A[3] = [-w**4, -4 * w**3, -6 * w**2, -4 * w]
     B = np.array([[0.0], [0.0], [0.0], [w**4]])
-    from scipy import signal
-    Ad, Bd, *_ = signal.cont2discrete((A, B, np.eye(4), np.zeros((4, 1))), dt, method="zoh")
-    return np.ascontiguousarray(Ad), np.ascontiguousarray(Bd[:, 0])
+    Ad, Bd = zoh(A, B, dt)
+    return Ad, np.ascontiguousarray(Bd[:, 0])
 
 
 class SVF:

@@ -192,3 +192,39 @@ def test_svf_channel_at_rest_decays_to_exact_zero_not_subnormal():
     expect = [Ad[i, 0] * 0.3 + Ad[i, 1] * -1.0 + Ad[i, 2] * 2.0 + Ad[i, 3] * 5.0 + Bd[i] * 0.7 for i in range(4)]
     svf_step(Ad, Bd, z, np.array([0.7]))
     np.testing.assert_array_equal(z[0], expect)
+
+
+# --- exact ZOH with machine-independent bits (pidac.blocks.zoh) ---
+
+def test_zoh_of_a_double_integrator_is_exact():
+    from pidac.blocks.zoh import zoh
+    T = 2e-3
+    Ad, Bd = zoh(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([0.0, 1.0]), T)
+    assert np.allclose(Ad, [[1.0, T], [0.0, 1.0]], rtol=0, atol=1e-18)
+    assert np.allclose(Bd[:, 0], [T * T / 2, T], rtol=1e-15, atol=0)
+
+
+@pytest.mark.parametrize("cutoff", [0.5, 8.0, 40.0, 200.0])
+def test_zoh_agrees_with_scipy_cont2discrete(cutoff):
+    from scipy import signal
+
+    from pidac.blocks.zoh import zoh
+    w, T = 2 * np.pi * cutoff, 2e-3
+    A = np.zeros((4, 4))
+    A[0, 1] = A[1, 2] = A[2, 3] = 1.0
+    A[3] = [-w**4, -4 * w**3, -6 * w**2, -4 * w]
+    B = np.array([[0.0], [0.0], [0.0], [w**4]])
+    Ad_ref, Bd_ref, *_ = signal.cont2discrete((A, B, np.eye(4), np.zeros((4, 1))), T, method="zoh")
+    Ad, Bd = zoh(A, B, T)
+    # scipy's own error grows with the companion matrix's scaling (1e-13 at 200 Hz)
+    assert np.max(np.abs(Ad - Ad_ref) / np.maximum(np.abs(Ad_ref), 1e-300)) < 2e-13
+    assert np.max(np.abs(Bd - Bd_ref) / np.abs(Bd_ref).max()) < 2e-13
+    # a scalar pole: exp(-wT) and (1 - exp(-wT))/w
+    ad, bd = zoh(np.array([[-w]]), np.array([1.0]), T)
+    assert abs(ad[0, 0] - np.exp(-w * T)) < 4e-16 and abs(bd[0, 0] - (-np.expm1(-w * T) / w)) < 1e-15 / w
+
+
+def test_zoh_refuses_a_non_finite_matrix():
+    from pidac.blocks.zoh import zoh
+    with pytest.raises(ValueError, match="finite"):
+        zoh(np.array([[np.nan]]), np.array([1.0]), 1e-3)
