@@ -11,7 +11,9 @@ with P1 the r independent columns, P2 the others and β (r × (p - r)) their coe
 J. Robotic Systems 8(4); Gautier & Khalil 1990). Numerical method: stack
 W = [Y_s(x_1); ...; Y_s(x_N)] over N random states x_k (q uniform in [-π, π] for revolute
 joints, in the limits for prismatic ones: URDF limits can be degenerate; q̇, q̈ standard
-normal, rad/s, rad/s²), factor W Π = Q R with column pivoting, take the numerical rank
+normal, rad/s, rad/s²), factor W Π = Q R with column pivoting (:func:`pidac.fixed_la.qr_householder`:
+a fixed order of operations, and columns tied to 1e-10 in norm taken by index, so the chosen
+columns and their coefficients do not depend on the BLAS kernel or the CPU), take the numerical rank
 r = #{|R_ii| > N·ε·|R_11|} (Gautier's tolerance), P1 = Π[:r], P2 = Π[r:] and
 β = R_11⁻¹ R_12 (entries below 1e-13·max(1, max|β|) are rounding of exact zeros and set
 to 0). The base columns are then re-ordered by standard index, so the order does not depend
@@ -28,7 +30,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-__all__ = ["BaseParameters", "numerical_base", "sample_states"]
+from ..fixed_la import qr_householder, rows_times, solve_upper
+
+__all__ = ["BaseParameters", "numerical_base", "sample_states", "PIVOT_TIE"]
+
+PIVOT_TIE = 1e-10   # relative squared-norm difference under which two pivot columns count as tied
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,8 +70,11 @@ class BaseParameters:
         return int(self.independent.size)
 
     def to_base(self, sigma_s) -> np.ndarray:
-        """σ_b = K σ_s, shape (r,) (or (..., r) for stacked σ_s)."""
-        return np.asarray(sigma_s, dtype=float) @ self.K.T
+        """σ_b = K σ_s, shape (r,) (or (..., r) for stacked σ_s), in a fixed order of operations."""
+        s = np.asarray(sigma_s, dtype=float)
+        flat = np.ascontiguousarray(s.reshape(-1, s.shape[-1]))
+        out = rows_times(flat, np.ascontiguousarray(self.K.T), np.empty((flat.shape[0], self.rank)))
+        return out.reshape(s.shape[:-1] + (self.rank,))
 
     def lift(self, sigma_b) -> np.ndarray:
         """A standard vector with K σ_s = σ_b: σ_b on the independent entries, 0 elsewhere."""
@@ -122,25 +131,25 @@ def numerical_base(regressor, standard_names, states, groups=None) -> BaseParame
     rows, p = W.shape
     if p != len(standard_names):
         raise ValueError(f"regressor has {p} columns but {len(standard_names)} names")
-    _, R, piv = scipy.linalg.qr(W, mode="economic", pivoting=True)
+    R, piv = qr_householder(np.ascontiguousarray(W), True, PIVOT_TIE)
     d = np.abs(np.diag(R))
     tol = max(rows, p) * np.finfo(float).eps * d[0]
     r = int(np.count_nonzero(d > tol))
     if r == 0:
         raise ValueError("the regressor is zero on every sampled state: no identifiable parameter")
-    beta = scipy.linalg.solve_triangular(R[:r, :r], R[:r, r:])
+    beta = solve_upper(np.ascontiguousarray(R[:r, :r]), np.ascontiguousarray(R[:r, r:]))
     order = np.argsort(piv[:r])  # base columns by standard index
     indep, beta = piv[:r][order], beta[order]
     dep = piv[r:]
     beta[np.abs(beta) < 1e-13 * max(1.0, float(np.abs(beta).max(initial=0.0)))] = 0.0
     Wb = W[:, indep]
-    metric = np.linalg.qr(Wb / np.sqrt(len(qs)), mode="r")
+    metric, _ = qr_householder(np.ascontiguousarray(Wb / np.sqrt(len(qs))), False, 0.0)
     metric *= np.sign(np.diag(metric))[:, None]  # positive diagonal: unique
     norms = np.linalg.norm(Wb, axis=0)
     cond = float(np.linalg.cond(Wb / norms))
     return BaseParameters(independent=indep, dependent=dep, beta=beta,
                           standard_names=tuple(standard_names), metric=metric,
-                          column_rms=np.linalg.norm(W, axis=0) / np.sqrt(len(qs)),
+                          column_rms=np.sqrt(np.einsum("ij,ij->j", W, W, optimize=False)) / np.sqrt(len(qs)),
                           condition_number=cond, n_samples=len(qs),
                           group_ranks={k: _rank(W[:, np.asarray(v, bool)], max(rows, p) * np.finfo(float).eps)
                                        for k, v in (groups or {}).items()})

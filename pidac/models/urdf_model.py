@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from ..fixed_la import congruence_sum, matvec, rows_times
 from .base_params import BaseParameters
 from .urdf import UrdfError, pinocchio_module
 from .urdf_standard import INERTIAL_KEYS, build_base, spatial_inertia
@@ -267,8 +268,9 @@ class UrdfModel:
         # (6, n) each; Pinocchio hands a one-column matrix back as a vector, hence the reshape
         J = np.stack([np.asarray(pin.getJointJacobian(self._pm, self._data, i, local)).reshape(6, n)
                       for i in range(1, n + 1)])
-        S = (phi[:10 * n].reshape(n, 10) @ self._Sb).reshape(n, 6, 6)
-        M = (np.swapaxes(J, 1, 2) @ S @ J).sum(axis=0)
+        # fixed-order products (pidac.fixed_la): M̂ of an estimate feeds the loop bit for bit
+        S = rows_times(np.ascontiguousarray(phi[:10 * n].reshape(n, 10)), self._Sb, np.empty((n, 36)))
+        M = congruence_sum(J, S.reshape(n, 6, 6), np.empty((n, n)))
         if self.identify_armature:
             M[np.diag_indices(n)] += phi[12 * n:13 * n]
         return 0.5 * (M + M.T)
@@ -285,7 +287,7 @@ class UrdfModel:
         q, dq = self._vec(q, "q"), self._vec(dq, "dq")
         m, d = self._cached(sigma)
         if m is None:
-            return self.regressor(q, dq, np.zeros(self.n)) @ self._sigma(sigma)
+            return matvec(self.regressor(q, dq, np.zeros(self.n)), self._sigma(sigma), np.empty(self.n))
         return self._pin.rnea(m, d, q, dq, np.zeros(self.n)) + m.damping * dq + m.friction * np.sign(dq)
 
     def gravity(self, q, sigma=None) -> np.ndarray:
@@ -295,7 +297,7 @@ class UrdfModel:
         if m is None:
             z, w = np.zeros(self.n), self._gw
             w[self._gpin] = self._sigma(sigma)[:self._gpin.size]
-            return self._pin.computeJointTorqueRegressor(self._pm, self._data, q, z, z) @ w
+            return matvec(self._pin.computeJointTorqueRegressor(self._pm, self._data, q, z, z), w, np.empty(self.n))
         return self._pin.computeGeneralizedGravity(m, d, q).copy()
 
     @property

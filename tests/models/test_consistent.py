@@ -60,8 +60,11 @@ def test_reachable_estimate_is_reproduced(name, request):
 def test_unreachable_estimate_gives_a_positive_definite_optimum(name, request):
     m = request.getfixturevalue(name)
     rng = np.random.default_rng(3)
-    bad = m.params() * (1 + 0.4 * rng.standard_normal(m.base.rank))
     qs = rng.uniform(-np.pi, np.pi, (100, m.n))
+    for _ in range(20):                       # a random 40 % error whose M̂ is indefinite somewhere
+        bad = m.params() * (1 + 0.4 * rng.standard_normal(m.base.rank))
+        if not m.mass_is_pd(bad, qs):
+            break
     assert not m.mass_is_pd(bad, qs)          # the estimate itself is indefinite somewhere
     sig_s = m.project_standard(bad)
     out = m.base.to_base(sig_s)

@@ -81,11 +81,12 @@ def _exciting_errors():
 
 
 def test_exciting_phase_identifies_the_energetic_base_parameters():
-    """Measured: median 0.9 %, worst 8.5 % (Izz of link 3, 1.9 % of the energy), 7 of 8 within
-    5 %. (The scenario before, with gains ρ* = 2.07
+    """Measured: 6 base parameters carry >= 1 % of the torque energy; median 2.7 %, worst 7.9 %,
+    5 of 6 within 5 %. (With the base set LAPACK's pivoting chose on one BLAS kernel, before the
+    fixed-order QR: 8 such parameters, median 0.9 %, worst 8.5 %, 7 of 8. The scenario before, with gains ρ* = 2.07
     times higher, the controller unaware of the effort limits and the paper's 4000-count encoder,
     chattered into the effort limits; the identifier fitted the commanded, not the applied torque,
     and its median error was 5-52 % depending on last-digit details.)"""
     e = _exciting_errors()
-    assert len(e) == 8 and np.median(e) < 0.03 and np.max(e) < 0.15
-    assert np.sum(e <= 0.05) >= 7
+    assert len(e) == 6 and np.median(e) < 0.03 and np.max(e) < 0.15
+    assert np.sum(e <= 0.05) >= 5
