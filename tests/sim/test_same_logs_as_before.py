@@ -1,39 +1,86 @@
-"""Every built-in scenario gives the same log as before the n-joint restructure, bit for bit.
+"""Every built-in scenario gives the recorded log: bit for bit under the recorded versions,
+within a stated tolerance under others.
 
-tests/data/golden_logs.json holds, per built-in scenario, the SHA-256 of its logged θ, τ, fault
-flags and σ̂ (float64/int64 bytes, arrays in name order) over the full 15 s run, recorded from
-the 2-joint code of commit 81be51e (before the restructure) on the native plant or MuJoCo as the
-scenario says. The arithmetic of the controller, the plant and the loop did not change, so the
-hashes must match exactly.
+tests/data/golden_logs.json (written by tests/data/record_golden_logs.py) holds, per built-in
+scenario, the SHA-256 of its logged θ, τ, fault flags and σ̂ over the full run, its length, whether
+it diverged and its RMS and max error per joint; and the environment the digests hold for: the
+versions of the packages that can change a log's bits (``pidac.sim.provenance.PINNED``, pinned by
+constraints.txt), the machine architecture and whether the CPU has AVX-512 (NumPy dispatches its
+float64 transcendental functions by CPU: SVML on AVX-512).
+
+- Same environment: the digest must match exactly. The loop uses no BLAS (``pidac.fixed_la``,
+  ``pidac.blocks.zoh``), so the BLAS kernel the CPU selects does not enter; .ci/run runs this file
+  again under ``OPENBLAS_CORETYPE=Prescott`` and ``Haswell`` to check that.
+- Another environment (another MuJoCo, numba, Pinocchio ..., another CPU architecture or libm):
+  bits may legitimately differ, so the run is compared by its measures, with a warning naming
+  what differs: same length and divergence, the RMS error of each joint within ``RMS_TOL`` and the
+  max error within ``MAX_TOL`` (relative). Measured for the tolerance: MuJoCo 4.0.1 against 4.1.0
+  moves the experiment scenarios' RMS by at most 0.32 % and their max error by at most 0.87 %.
 """
 from __future__ import annotations
 
-import hashlib
 import json
+import math
+import warnings
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 import pidac
+from pidac.sim.provenance import PINNED, environment, log_digest
 
 GOLDEN = json.loads((Path(__file__).parent.parent / "data" / "golden_logs.json").read_text())
+RMS_TOL = 0.02        # relative, per joint
+MAX_TOL = 0.05        # relative, per joint
 
 
-@pytest.mark.parametrize("name", sorted(GOLDEN))
-def test_log_is_bit_identical_to_the_recorded_one(name):
+def _differences(names: list[str]) -> list[str]:
+    """What differs from the recording among ``names`` (the packages a scenario depends on), the
+    machine architecture and AVX-512."""
+    env, rec = environment(), GOLDEN["environment"]
+    diff = [f"{k} {env['packages'].get(k)} (recorded {rec['packages'].get(k)})" for k in names
+            if env["packages"].get(k) != rec["packages"].get(k)]
+    if env["machine"] != rec["machine"]:
+        diff.append(f"machine {env['machine']} (recorded {rec['machine']})")
+    if ("AVX512F" in env["cpu_features"]) != rec["avx512"]:
+        diff.append("AVX-512 " + ("present" if "AVX512F" in env["cpu_features"] else "absent")
+                    + " (recorded " + ("present" if rec["avx512"] else "absent") + ")")
+    return diff
+
+
+def _close(a: float, b: float, tol: float) -> bool:
+    return (math.isnan(a) and math.isnan(b)) or abs(a - b) <= tol * max(abs(b), 1e-12)
+
+
+@pytest.mark.parametrize("name", sorted(GOLDEN["scenarios"]))
+def test_log_is_the_recorded_one(name):
+    g = GOLDEN["scenarios"][name]
     r = pidac.simulate(name)
-    arrays = {"theta": r.theta, "tau": r.tau, "flags": r.flags}
-    if r.sigma_hat is not None:
-        arrays["sigma_hat"] = r.sigma_hat
-    h = hashlib.sha256()
-    for k in sorted(arrays):
-        h.update(np.ascontiguousarray(arrays[k]).tobytes())
-    assert r.t.size == GOLDEN[name]["n"] and bool(r.diverged) == GOLDEN[name]["diverged"]
-    assert h.hexdigest() == GOLDEN[name]["sha256"], name
+    assert r.t.size == g["n"] and bool(r.diverged) == g["diverged"], name
+    diff = _differences(g["depends_on"])
+    if not diff:
+        assert log_digest(r) == g["sha256"], (
+            f"{name}: the log differs from the one recorded under the same versions "
+            f"({', '.join(f'{k} {v}' for k, v in GOLDEN['environment']['packages'].items() if v)})")
+        return
+    warnings.warn(f"{name}: compared within tolerance, not bit for bit: {'; '.join(diff)}", stacklevel=1)
+    m = r.metrics()
+    for j in range(r.n):
+        assert _close(m["rms"][j], g["rms"][j], RMS_TOL), (name, j, m["rms"][j], g["rms"][j])
+        assert _close(m["max"][j], g["max"][j], MAX_TOL), (name, j, m["max"][j], g["max"][j])
 
 
-def test_every_builtin_has_a_recorded_log_or_is_new_since():
-    new_since = {"fig7-pidac-vertical-tuned", "fig8-pidac-si-vertical-tuned"}
-    missing = set(pidac.builtin_names()) - set(GOLDEN) - new_since
-    assert not {m for m in missing if not m.startswith(("ur5-", "panda-", "compare-"))}, missing
+def test_every_builtin_has_a_recorded_log():
+    assert set(pidac.builtin_names()) == set(GOLDEN["scenarios"])
+
+
+def test_the_recorded_versions_are_the_locked_ones():
+    """constraints.txt (the README's install) pins what the digests were recorded under."""
+    lock = {}
+    for line in (Path(__file__).parents[2] / "constraints.txt").read_text().splitlines():
+        if "==" in line and not line.lstrip().startswith("#"):
+            k, v = line.split(";")[0].strip().split("==")
+            lock[k.strip().lower()] = v.strip()
+    for k in PINNED:
+        rec = GOLDEN["environment"]["packages"].get(k)
+        assert lock.get(k) == rec, f"constraints.txt pins {k}=={lock.get(k)}, the digests are for {rec}"

@@ -1,0 +1,49 @@
+"""Record tests/data/golden_logs.json: every built-in scenario's log digest and error measures,
+with the environment (pinned package versions, machine) they hold for.
+
+    python tests/data/record_golden_logs.py        # under the versions of constraints.txt
+
+Run it only when a change is meant to change the logs, and say why in the commit.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pidac
+from pidac.sim.provenance import environment, log_digest
+
+OUT = Path(__file__).with_name("golden_logs.json")
+
+
+def depends_on(name: str) -> list[str]:
+    """The pinned packages whose version can change this scenario's bits."""
+    sc = pidac.load_scenario(name)
+    deps = ["numpy", "scipy", "numba", "llvmlite"]
+    if sc.simulation.plant == "mujoco":
+        deps.append("mujoco")
+    if type(sc.arm).__name__ == "UrdfArm":
+        deps += ["pin", "example-robot-data"]
+    return deps
+
+
+def record(name: str) -> dict:
+    r = pidac.simulate(name)
+    m = r.metrics()
+    return {"sha256": log_digest(r), "n": int(r.t.size), "diverged": bool(r.diverged),
+            "depends_on": depends_on(name), "rms": m["rms"], "max": m["max"]}
+
+
+def main() -> int:
+    env = environment()
+    data = {"environment": {k: env[k] for k in ("python", "machine", "packages")}
+            | {"avx512": "AVX512F" in env["cpu_features"]},
+            "scenarios": {name: record(name) for name in pidac.builtin_names()}}
+    OUT.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    print(f"{len(data['scenarios'])} scenarios recorded into {OUT.name}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
