@@ -13,7 +13,8 @@ Targets (issue 13), from the native, fault-free rows of :func:`pidac.paper.compa
 Files (written into a temporary folder moved into place, :func:`pidac.sim.output.atomic_dir`):
 ``compare.md`` (the tables, targets and verdicts), ``compare.json`` (the rows, targets,
 verdicts), ``error.png`` (|e| against time, seed 0, native, all controllers, one panel per
-joint) and ``bars.png`` (the headline numbers per controller).
+joint, laid out and paged as :func:`pidac.sim.plots.joint_layout`) and ``bars.png`` (the headline
+numbers per controller).
 """
 from __future__ import annotations
 
@@ -157,21 +158,30 @@ def _figures(data: dict, folder) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from ..sim.plots import joint_layout, page_paths
     series = data["series"]
     n = next(iter(series.values()))["error"].shape[1] if series else 0
-    fig, axes = plt.subplots(n, 1, figsize=(10, 3 * max(n, 1)), sharex=True, squeeze=False)
-    for label, s in series.items():
-        for j in range(n):
-            axes[j, 0].semilogy(s["t"], np.abs(s["error"][:, j]) + 1e-7, lw=0.7, label=label)
-    for j in range(n):
-        axes[j, 0].set_ylabel(f"|e{j + 1}| [rad]")
-        axes[j, 0].grid(True, which="both", alpha=0.3)
-    axes[-1, 0].set_xlabel("t [s]")
-    axes[0, 0].legend(fontsize=7, ncol=4)
-    fig.suptitle("tracking error, seed 0, native plant")
-    fig.tight_layout()
-    fig.savefig(folder / "error.png", dpi=110)
-    plt.close(fig)
+    pp, nr, nc = joint_layout(n)
+    for k, (page, path) in enumerate(zip(pp, page_paths(folder / "error.png", len(pp)))):
+        fig, axes = plt.subplots(nr, nc, figsize=(10 * nc, 3 * nr), sharex=True, squeeze=False)
+        axes = axes.ravel()
+        for label, s in series.items():
+            for ax, j in zip(axes, page):
+                ax.semilogy(s["t"], np.abs(s["error"][:, j]) + 1e-7, lw=0.7, label=label)
+        for ax, j in zip(axes, page):
+            ax.set_ylabel(f"|e{j + 1}| [rad]")
+            ax.grid(True, which="both", alpha=0.3)
+        for ax in axes[len(page):]:
+            ax.set_visible(False)
+        for ax in axes[max(0, len(page) - nc):len(page)]:
+            ax.set_xlabel("t [s]")
+            ax.xaxis.set_tick_params(labelbottom=True)
+        if series:
+            axes[0].legend(fontsize=7, ncol=4)
+        fig.suptitle("tracking error, seed 0, native plant" + (f", page {k + 1} of {len(pp)}" if len(pp) > 1 else ""))
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
     rows = data["rows"]
     labels = list(dict.fromkeys(r["controller"] for r in rows))
     heads = (("rms_error", "RMS [rad]"), ("rms_error_after_change", "RMS after change [rad]"),

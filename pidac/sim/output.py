@@ -6,6 +6,7 @@ everything succeeded, so a failure never leaves a half-written output folder beh
 from __future__ import annotations
 
 import contextlib
+import csv
 import json
 import math
 import os
@@ -15,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_run", "atomic_dir", "OutputError", "check_writable", "to_json", "check_json_path",
-           "write_json_atomic"]
+__all__ = ["write_run", "write_log", "log_columns", "atomic_dir", "OutputError", "check_writable", "to_json",
+           "check_json_path", "write_json_atomic"]
 
 
 MANIFEST = ".pidac-files"
@@ -148,22 +149,39 @@ def to_json(obj) -> str:
     return json.dumps(clean(obj), indent=2)
 
 
-def write_log(res, path: Path) -> None:
-    cols = [res.t, res.theta[:, 0], res.theta[:, 1], res.theta_d[:, 0], res.theta_d[:, 1],
-            res.error[:, 0], res.error[:, 1], res.tau[:, 0], res.tau[:, 1]]
-    names = ["t", "theta1", "theta2", "theta_d1", "theta_d2", "e1", "e2", "tau1", "tau2"]
+def log_columns(res) -> list[str]:
+    """The header of ``log.csv``: t; θ_j, θ_d,j, e_j, τ_j for every joint j = 1..n (``theta1``..,
+    ``theta_d1``.., ``e1``.., ``tau1``..); σ̂ of every identified parameter, named by the model's
+    ``param_names`` (runs with identification); ``fault_flags``."""
+    n = res.n
+    names = ["t"] + [f"{k}{j + 1}" for k in ("theta", "theta_d", "e", "tau") for j in range(n)]
     if res.sigma_hat is not None:
-        cols += [res.sigma_hat[:, i] for i in range(9)]
-        names += [f"J{i + 1}" for i in range(9)]
-    cols.append(res.flags.astype(float))
+        names += list(res.param_names)
     names.append("fault_flags")
-    data = np.column_stack(cols)
+    if len(set(names)) != len(names):
+        raise ValueError(f"log.csv: a parameter name repeats a column name: {sorted(res.param_names)}")
+    return names
+
+
+def write_log(res, path: Path) -> None:
+    """``log.csv`` of :func:`log_columns`, one row per logged sample (full double precision)."""
+    cols = [res.t[:, None], res.theta, res.theta_d, res.error, res.tau]
+    if res.sigma_hat is not None:
+        cols.append(res.sigma_hat)
+    cols.append(res.flags.astype(float)[:, None])
+    data = np.hstack(cols)
+    names = log_columns(res)
     fmt = ["%.6f"] + ["%.17g"] * (len(names) - 2) + ["%d"]
-    np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt=fmt)
+    with open(path, "w", newline="") as fh:
+        csv.writer(fh, lineterminator="\n").writerow(names)   # quotes a name only if it needs it (a comma)
+        np.savetxt(fh, data, delimiter=",", fmt=fmt)
 
 
 def write_run(res, out: str | Path, *, figures: bool = True) -> Path:
-    """summary.json, log.csv and PNG figures of one run into ``out``."""
+    """summary.json, log.csv and PNG figures of one run into ``out``: ``error.png`` and
+    ``torque.png`` (a panel per joint) and, with identification, ``estimates.png`` (a panel per
+    parameter); a figure with more panels than fit is paged (``error-2.png``, ...;
+    :mod:`pidac.sim.plots`)."""
     from ..sim.plots import plot_error, plot_estimates, plot_torque
     out = Path(out)
     with atomic_dir(out) as tmp:

@@ -34,6 +34,14 @@ class SimResult:
         return self.theta.shape[1]
 
     @property
+    def param_names(self) -> tuple[str, ...]:
+        """Names of the p identified parameters (the controller model's ``param_names``;
+        ``sigma1``.. if the run did not record them)."""
+        p = self.sigma_true.shape[0] if self.sigma_hat is None else self.sigma_hat.shape[1]
+        names = tuple(self.meta.get("param_names") or ())
+        return names if len(names) == p else tuple(f"sigma{i + 1}" for i in range(p))
+
+    @property
     def error(self) -> np.ndarray:
         """θ_d - θ on the true angles, (N, n)."""
         return self.theta_d - self.theta

@@ -88,7 +88,7 @@ class Execution:
             meta={"controller": ctl.config.label(), "plane": getattr(run.arms[0], "plane", None),
                   "variant": sc.variant, "plant": s.plant, "figure": sc.figure, "dt": s.dt,
                   "scenario_obj": sc, "t_end": n_samples * s.dt, "t_simulated": done * s.dt,
-                  "source": sc.source,
+                  "source": sc.source, "param_names": tuple(ctl.model.param_names),
                   "sigma_true_events": [(float(e[0]), a.params()) for e, a in zip(run.events, run.arms[1:])]})
 
 
