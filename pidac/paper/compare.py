@@ -20,7 +20,7 @@ Measures (errors on the true angles, e = θ_d - θ [rad]; torques applied [N m])
 - limit cycles: seeds in which :func:`pidac.paper.studies.limit_cycle` finds one (before the
   change from 1 s, or from 0.5 s after it);
 - faults: the worst seed and fault of delay-1 (``delay = 1``), noise-0.5mrad
-  (``noise_std = 5e-4``) and dropped-1 % (``drop_prob = 0.01``), by the RMS over both joints.
+  (``noise_std = 5e-4``) and dropped-1 % (``drop_prob = 0.01``), by the RMS over the joints.
 
 Aggregation over seeds: RMS values are the mean over seeds, max values the max; a diverged
 seed makes the row's error measures NaN (null in JSON) and counts in ``diverged``.
@@ -33,6 +33,8 @@ import time
 from types import SimpleNamespace
 
 import numpy as np
+
+from .compare_targets import targets, verdicts
 
 __all__ = ["FAULTS", "CompareError", "controllers", "measure", "run_metrics", "torque_hf_rms"]
 
@@ -274,7 +276,6 @@ def measure(robot: str = "paper", *, seeds: int = 5, t_end: float | None = None,
     sl = dict(items).get("slotine-li")
     if sl is not None:
         extra["slotine_li_parameters"] = _slotine_li_params(sl, t_end)
-    from .compare_report import targets, verdicts
     return {"robot": robot, "seeds": seeds, "plants": list(plants), "t_end": t_end, "faults": FAULTS,
             "rows": rows, "series": series, "targets": targets(rows, extra), "verdicts": verdicts(rows),
             **extra}

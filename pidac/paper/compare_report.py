@@ -1,14 +1,6 @@
 """``pidac compare``'s output: targets, verdicts, ``compare.md``, ``compare.json`` and two figures.
 
-Targets (issue 13), from the native, fault-free rows of :func:`pidac.paper.compare.measure`:
-
-- CTC with the oracle model: RMS per joint at least 10x lower than PID's (both the paper's
-  Table 2 PID and the PID with the gain rule's gains are stated);
-- Slotine-Li: RMS over the last 2 s at most 0.5x the RMS over the first 2 s after the change
-  (per joint, mean over seeds), and the parameter error bounded (σ̂ finite, inside its box);
-- the verdict on PID-DAC against each baseline: the ratio of the RMS over both joints
-  (√(mean_j RMS_j²)), over the whole run and after the change, native and MuJoCo, stated
-  whatever it is.
+Targets and verdicts: :mod:`pidac.paper.compare_targets` (names kept here too).
 
 Files (written into a temporary folder moved into place, :func:`pidac.sim.output.atomic_dir`):
 ``compare.md`` (the tables, targets and verdicts), ``compare.json`` (the rows, targets,
@@ -24,75 +16,12 @@ import math
 
 import numpy as np
 
-__all__ = ["add_parser", "markdown", "run", "targets", "verdicts", "write"]
+from .compare_targets import rms_over_joints, find_row, targets, verdicts
+
+__all__ = ["add_parser", "error_figures", "markdown", "run", "targets", "verdicts", "write"]
 
 REQUIRED = ("controller", "plant", "robot", "diverged", "rms_error", "rms_error_after_change", "max_error",
             "torque_rms", "torque_hf_rms", "step_us")
-
-
-def _norm(v):
-    if v is None:
-        return math.nan
-    a = np.asarray(v, float)
-    return float(np.sqrt(np.mean(a ** 2)))
-
-
-def _row(rows, label, plant="native"):
-    return next((r for r in rows if r["controller"] == label and r["plant"] == plant), None)
-
-
-def targets(rows, extra: dict) -> list[dict]:
-    """The issue's targets, each ``{target, measured, met}`` (module docstring)."""
-    out = []
-    ctc = _row(rows, "ctc-oracle")
-    for pid_label in ("pid", "pid-rule"):
-        pid = _row(rows, pid_label)
-        if ctc is None or pid is None:
-            continue
-        ratio = np.asarray(pid["rms_error"], float) / np.asarray(ctc["rms_error"], float)
-        out.append({"target": f"CTC (oracle) RMS >= 10x below {pid_label} (native, per joint)",
-                    "measured": f"{pid_label} / CTC = " + ", ".join(f"{x:.1f}" for x in ratio),
-                    "met": bool(np.all(ratio >= 10.0))})
-    sl = _row(rows, "slotine-li")
-    if sl is not None and "last2" in sl:
-        r = np.asarray(sl["last2"], float) / np.asarray(sl["first2_after_change"], float)
-        out.append({"target": "Slotine-Li: RMS last 2 s <= 0.5x first 2 s after the change (native, per joint)",
-                    "measured": "last / first = " + ", ".join(f"{x:.2f}" for x in r),
-                    "met": bool(np.all(r <= 0.5))})
-    p = extra.get("slotine_li_parameters")
-    if p is not None:
-        worst = max(p["max_rel_error_after_change"])
-        out.append({"target": "Slotine-Li: the parameter error stays bounded",
-                    "measured": f"σ̂ finite: {p['finite']}; max relative error after the change {worst:.2f} "
-                                f"(the projection box allows up to 3x)",
-                    "met": bool(p["finite"] and math.isfinite(worst))})
-    return out
-
-
-def verdicts(rows) -> list[dict]:
-    """PID-DAC against each other controller: RMS ratios (baseline / PID-DAC; > 1: PID-DAC lower)."""
-    out = []
-    for plant in sorted({r["plant"] for r in rows}):
-        ref = _row(rows, "pidac", plant)
-        if ref is None:
-            continue
-        for r in rows:
-            if r["plant"] != plant or r["controller"] == "pidac":
-                continue
-            a, b = _norm(r["rms_error"]), _norm(ref["rms_error"])
-            aa, ba = _norm(r["rms_error_after_change"]), _norm(ref["rms_error_after_change"])
-            if r["diverged"]:
-                text = f"{r['controller']} diverged in {r['diverged']} of {r['seeds']} seeds; PID-DAC did not" \
-                    if not ref["diverged"] else "both diverged in some seeds"
-                better = not ref["diverged"]
-            else:
-                better = a > b
-                text = (f"PID-DAC is {'lower' if better else 'higher'}: {r['controller']} / PID-DAC = {a / b:.3g} "
-                        f"over the run, {aa / ba:.3g} after the change")
-            out.append({"plant": plant, "baseline": r["controller"], "pidac_better": bool(better),
-                        "ratio": None if r["diverged"] else a / b,
-                        "ratio_after_change": None if r["diverged"] else aa / ba, "verdict": text})
-    return out
 
 
 def _mrad(v) -> str:
@@ -154,17 +83,18 @@ def _clean(x):
     return x
 
 
-def _figures(data: dict, folder) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from ..sim.plots import joint_layout, page_paths
-    series = data["series"]
+def error_figures(series: dict) -> list:
+    """|e_j| against time of every controller in ``series`` (label -> {t, error}), a panel per
+    joint, laid out and paged by :func:`pidac.sim.plots.joint_layout`; matplotlib Figures."""
+    from matplotlib.figure import Figure
+
+    from ..sim.plots import joint_layout
     n = next(iter(series.values()))["error"].shape[1] if series else 0
     pp, nr, nc = joint_layout(n)
-    for k, (page, path) in enumerate(zip(pp, page_paths(folder / "error.png", len(pp)))):
-        fig, axes = plt.subplots(nr, nc, figsize=(10 * nc, 3 * nr), sharex=True, squeeze=False)
-        axes = axes.ravel()
+    figs = []
+    for k, page in enumerate(pp):
+        fig = Figure(figsize=(10 * nc, 3 * nr))
+        axes = fig.subplots(nr, nc, sharex=True, squeeze=False).ravel()
         for label, s in series.items():
             for ax, j in zip(axes, page):
                 ax.semilogy(s["t"], np.abs(s["error"][:, j]) + 1e-7, lw=0.7, label=label)
@@ -180,8 +110,19 @@ def _figures(data: dict, folder) -> None:
             axes[0].legend(fontsize=7, ncol=4)
         fig.suptitle("tracking error, seed 0, native plant" + (f", page {k + 1} of {len(pp)}" if len(pp) > 1 else ""))
         fig.tight_layout()
+        figs.append(fig)
+    return figs
+
+
+def _figures(data: dict, folder) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..sim.plots import page_paths
+    figs = error_figures(data["series"])
+    for fig, path in zip(figs, page_paths(folder / "error.png", len(figs))):
         fig.savefig(path, dpi=110)
-        plt.close(fig)
     rows = data["rows"]
     labels = list(dict.fromkeys(r["controller"] for r in rows))
     heads = (("rms_error", "RMS [rad]"), ("rms_error_after_change", "RMS after change [rad]"),
@@ -190,11 +131,11 @@ def _figures(data: dict, folder) -> None:
     w = 0.8 / len(data["plants"])
     for ax, (key, title) in zip(axes.ravel(), heads):
         for i, plant in enumerate(data["plants"]):
-            vals = [_norm((_row(rows, c, plant) or {}).get(key)) for c in labels]
+            vals = [rms_over_joints((find_row(rows, c, plant) or {}).get(key)) for c in labels]
             vals = [v if math.isfinite(v) and v > 0 else np.nan for v in vals]
             ax.bar(np.arange(len(labels)) + i * w, vals, w, label=plant)
         ax.set_yscale("log")
-        ax.set_title(title + " (both joints; missing = diverged)", fontsize=9)
+        ax.set_title(title + " (RMS over the joints; missing = diverged)", fontsize=9)
         ax.set_xticks(np.arange(len(labels)) + w * (len(data["plants"]) - 1) / 2, labels, rotation=45,
                       ha="right", fontsize=8)
     axes[0, 0].legend()
