@@ -5,3 +5,7 @@
 :mod:`pidac.control.layout` and :mod:`pidac.control.phases` the compiled kernel's packing and phases,
 :mod:`pidac.control.laws` the baseline control laws (CTC, PD+gravity, TDC, INDI, Slotine-Li).
 """
+
+# the baseline kinds register with Controller.from_scenario when their class is defined; importing
+# it here makes them known whichever of pidac's modules is imported first
+from . import law_controller as _law_controller  # noqa: E402, F401

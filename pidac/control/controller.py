@@ -28,6 +28,9 @@ from .phases import act, combine_static_columns, identification_signals, sense
 
 __all__ = ["Controller"]
 
+# [controller] kind -> the Controller subclass that runs it (filled by Controller.__init_subclass__)
+_KIND_CLASSES: dict[str, type] = {}
+
 _F8 = np.dtype(np.float64)
 
 
@@ -128,11 +131,32 @@ class Controller:
                 self._pb, self._lp, self._sb, self._ls, self._dims, self._rp, self._rtab, np.zeros(self.n),
                 0.0, self._tau))
 
+    def __init_subclass__(cls, *, kinds=(), **kw):
+        """A subclass declared ``class C(Controller, kinds=(...))`` runs those ``[controller]``
+        kinds in :meth:`from_scenario` (:class:`~pidac.control.law_controller.LawController`:
+        the baselines). Kept as a table here so that this module imports none of its
+        subclasses (the imports go one way: law_controller → controller)."""
+        super().__init_subclass__(**kw)
+        for k in kinds:
+            _KIND_CLASSES[k] = cls
+
     @classmethod
     def from_scenario(cls, scenario, *, reference=None) -> "Controller":
-        """The controller a scenario describes (a built-in name, a TOML path or a Scenario)."""
-        from ..sim.setup import controller_from_scenario
-        return controller_from_scenario(scenario, reference=reference)
+        """The controller a scenario describes (a built-in name, a TOML path or a Scenario), with
+        its reference inside: a Controller for ``kind`` = pid or pidac, the registered subclass
+        for the others (``pidac.control`` imports :mod:`pidac.control.law_controller`);
+        ``reference`` as :func:`pidac.sim.controller_inputs.reference_table`."""
+        from ..sim.controller_inputs import controller_arguments
+        from ..sim.scenario import ScenarioError
+        sc, kw = controller_arguments(scenario, reference)
+        kind = sc.controller.kind
+        klass = Controller if kind in ("pid", "pidac") else _KIND_CLASSES.get(kind)
+        if klass is None:
+            raise ScenarioError(f"{sc.name}: controller.kind = {kind!r} has no controller class")
+        try:
+            return klass(**kw)
+        except ValueError as e:
+            raise ScenarioError(f"{sc.name}: {e}") from None
 
     # ---- state, by name
     @property

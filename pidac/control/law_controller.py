@@ -69,7 +69,7 @@ def law_flags(kind: str, bits: int) -> int:
     return int(f)
 
 
-class LawController(Controller):
+class LawController(Controller, kinds=LAW_KINDS):
     """A baseline law on the controller's sense, identification and safety phases (module docstring).
 
     Same constructor as :class:`Controller` (``compiled`` must be None or False). ``law`` is the

@@ -40,22 +40,13 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from .urdf_common import UrdfError, pinocchio_module
+from .urdf_model import UrdfModel
+from .urdf_standard import build_base
+
 __all__ = ["UrdfError", "from_urdf", "pinocchio_module"]
 
 _BIG = 1e300  # stands for an infinite position limit in the text given to urdfdom
-
-
-class UrdfError(ValueError):
-    """A URDF, or an option of :func:`from_urdf`, that cannot give a model (one-line message)."""
-
-
-def pinocchio_module():
-    """``import pinocchio``, or an ImportError saying how to install it."""
-    try:
-        import pinocchio
-    except ImportError as exc:  # pragma: no cover - exercised only without pin
-        raise ImportError("Pinocchio is not installed: pip install 'pidac[urdf]' (PyPI 'pin')") from exc
-    return pinocchio
 
 
 def _read(path) -> tuple[str, ET.Element]:
@@ -185,7 +176,6 @@ def from_urdf(path, *, payload_frame: str | None = None, payload_mass: float = 0
     :attr:`UrdfModel.armature` is 0); ``n_samples`` random states for the base parameters
     (0: 10·p / n + 20), ``seed`` their seed. See the module docstring for what is read.
     """
-    from .urdf_model import UrdfModel, build_base
     pin = pinocchio_module()
     path = os.path.abspath(os.fspath(path))
     _, root = _read(path)

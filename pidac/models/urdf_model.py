@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from .base_params import BaseParameters
-from .urdf import UrdfError, pinocchio_module
+from .urdf_common import UrdfError, pinocchio_module
 from .urdf_standard import INERTIAL_KEYS, build_base, spatial_inertia
 
 __all__ = ["INERTIAL_KEYS", "UrdfModel", "build_base"]

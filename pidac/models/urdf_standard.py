@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base_params import BaseParameters, numerical_base, sample_states
-from .urdf import pinocchio_module
+from .urdf_common import pinocchio_module
 
 __all__ = ["INERTIAL_KEYS", "build_base", "spatial_inertia", "standard_names", "standard_regressor"]
 

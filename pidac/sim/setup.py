@@ -7,56 +7,23 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from ..control.controller import Controller
 from ..models.paper_arm import ArmParams
+from .controller_inputs import n_samples as _n_samples
+from .controller_inputs import reference_table, resolve
 from .faults import fault_pack
-from .scenario import Scenario, ScenarioError, load_scenario
-from .trajectory import TrajectoryError, check_table, load_samples, table_from_callable
+from .scenario import Scenario, ScenarioError
 
-__all__ = ["Run", "controller_from_scenario", "make_plant", "resolve", "setup_run"]
-
-
-def resolve(scenario) -> Scenario:
-    """A Scenario from a Scenario, a built-in name or a TOML path."""
-    return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-
-
-def _n_samples(sc: Scenario) -> int:
-    s = sc.simulation
-    return max(1, int(round(s.t_end / s.dt)))
-
-
-def reference_table(sc: Scenario, reference, n_samples: int):
-    """The reference as the controller takes it: the scenario's config, or a table."""
-    n, dt = sc.arm.n, sc.simulation.dt
-    try:
-        if reference is not None:
-            if callable(reference):
-                return table_from_callable(reference, n, dt, n_samples)
-            return check_table(reference, n, n_samples)
-        r = sc.reference
-        if r.kind == "samples":
-            return load_samples(Path(r.file), n, dt, n_samples)
-    except TrajectoryError as e:
-        raise ScenarioError(str(e)) from None
-    return r.runtime()
+__all__ = ["Run", "controller_from_scenario", "make_plant", "reference_table", "resolve", "setup_run"]
 
 
 def controller_from_scenario(scenario, *, reference=None) -> Controller:
-    """The controller a scenario describes, with its reference inside."""
-    sc = resolve(scenario)
-    ref = reference_table(sc, reference, _n_samples(sc))
-    cls = Controller
-    if sc.controller.kind not in ("pid", "pidac"):      # the baselines: pidac.control.law_controller
-        from ..control.law_controller import LawController as cls
-    try:
-        return cls(sc.controller.runtime(), sc.controller_arm.runtime(), dt=sc.simulation.dt, reference=ref)
-    except ValueError as e:
-        raise ScenarioError(f"{sc.name}: {e}") from None
+    """The controller a scenario describes, with its reference inside
+    (:meth:`pidac.control.controller.Controller.from_scenario`)."""
+    return Controller.from_scenario(scenario, reference=reference)
 
 
 def make_plant(scenario):
