@@ -27,16 +27,17 @@ class ParamError(ValueError):
 
 def param(default: Any, *, doc: str, unit: str = "", ge: float | None = None, gt: float | None = None,
           le: float | None = None, lt: float | None = None, choices: tuple | None = None,
-          finite: bool = True, source: str = "") -> Any:
+          finite: bool = True, empty: bool = False, source: str = "") -> Any:
     """A dataclass field carrying its documentation and constraints.
 
     ``doc``: what it is; ``unit``: SI unit; ``source``: the paper's equation/table or reference;
     ``ge``/``gt``/``le``/``lt``: bounds (applied to every element of a tuple); ``choices``: the
     allowed strings (a field of type str); ``finite``: reject inf/NaN (``None`` is allowed only
-    when the default is ``None``).
+    when the default is ``None``); ``empty``: an empty tuple is a valid value (else it is
+    refused as "must not be empty").
     """
     meta = {"doc": doc, "unit": unit, "ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices,
-            "finite": finite, "source": source}
+            "finite": finite, "empty": empty, "source": source}
     return dataclasses.field(default=default, metadata=meta)
 
 
@@ -81,6 +82,8 @@ def check(obj, prefix: str = "") -> None:
         if nums is None:
             continue
         if isinstance(v, tuple) and not v:
+            if m.get("empty"):
+                continue
             raise ParamError(f"{name} must not be empty")
         for x in nums:
             if math.isnan(x) or (m["finite"] and math.isinf(x)):

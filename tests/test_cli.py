@@ -17,6 +17,9 @@ def test_help_lists_the_commands():
     assert r.returncode == 0
     for cmd in ("scenarios", "run", "reproduce", "bench", "faults", "soak"):
         assert cmd in r.stdout
+    # the description fits an n-joint library (issue 20), not the paper's arm alone
+    text = " ".join(r.stdout.split())
+    assert "2-link" not in text and "any number of joints" in text
 
 
 def test_scenarios_lists_builtins_and_show_prints_valid_toml(tmp_path):

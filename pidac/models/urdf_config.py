@@ -41,9 +41,10 @@ class UrdfArmConfig:
                                "flange (none for a bare urdf)")
     mp: float = param(0.0, doc="initial payload, a point mass at payload_frame", unit="kg", ge=0, le=100)
     locked_joints: tuple[str, ...] | None = param(None, doc="joints fixed at locked_positions; None = the "
-                                                  "robot's default (Panda: both fingers)")
+                                                  "robot's default (Panda: both fingers); [] = none",
+                                                  empty=True)
     locked_positions: tuple[float, ...] | None = param(None, doc="positions of locked_joints; None = 0",
-                                                       unit="rad or m", ge=-1e3, le=1e3)
+                                                       unit="rad or m", ge=-1e3, le=1e3, empty=True)
     gravity: tuple[float, float, float] = param((0.0, 0.0, -9.81), doc="gravity in the base frame",
                                                 unit="m/s²", ge=-100, le=100)
     rotor_inertia: tuple[float, ...] | None = param(None, doc="rotor (armature) inertia per joint, not in "

@@ -113,3 +113,26 @@ def test_cli_exit_2_nothing_written(tmp_path, capsys):
     assert not out.exists()
     assert main(["robots", "--out", str(out), "--t-end", "-1"]) == 2
     assert not out.exists()
+
+
+def test_locked_joints_empty_list_means_lock_none(tmp_path):
+    """`[arm] locked_joints = []` is accepted (issue 20): no joint is locked, as with no key on an
+    arm whose default locks none; an empty list where a value per joint is needed is still refused."""
+    _urdf(tmp_path, LINK.format(n="a") + LINK.format(n="b") + LINK.format(n="c") + REV2)
+    text = _toml(tmp_path, 'urdf = "arm.urdf"\nlocked_joints = []\nlocked_positions = []').read_text()
+    for a, b in (("[0.0]", "[0.0, 0.0]"), ("[1.0]", "[1.0, 1.0]"), ("[0.1]", "[0.1, 0.1]")):
+        text = text.replace(a, b)
+    (tmp_path / "s.toml").write_text(text)
+    sc = pidac.load_scenario(tmp_path / "s.toml")
+    model = sc.arm.runtime()
+    assert sc.arm.n == 2 and model.locked == {} and model.joint_names == ("j1", "j2")
+    (tmp_path / "s.toml").write_text(text.replace("locked_positions = []", "rotor_inertia = []"))
+    _one_line_error(lambda: pidac.load_scenario(tmp_path / "s.toml"), "rotor_inertia", "must not be empty")
+
+
+def test_locked_joints_empty_on_the_panda_unlocks_its_fingers(tmp_path):
+    """On the Panda, [] overrides the default (both fingers locked): its mimic finger joint is
+    then a one-line error, not a silent default."""
+    sc = pidac.load_scenario("panda-pidac")
+    assert sc.arm.runtime().locked == {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}
+    _one_line_error(lambda: sc.with_(arm={"locked_joints": []}), "mimic", "panda_finger_joint")
