@@ -66,7 +66,7 @@ def _hours(s: str) -> float:
 
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="pidac", description="PID-DAC with ESDS and online identification for robot arms with "
-                "any number of joints (the paper's 2-link arm, URDF arms): simulate, reproduce the "
+                "any number of joints (the paper's arm, URDF arms): simulate, reproduce the "
                 "paper, compare, sweep, run in real time, benchmark.")
     from . import __version__
     p.add_argument("--version", action="version", version=f"pidac {__version__}")
