@@ -18,6 +18,7 @@ MIMO over all joints: the coupling through M(q) is kept.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,7 +28,8 @@ from .access import LoopSpec
 from .controller_lin import ControllerLTI, controller_matrices
 from .plant_lin import discrete_plant, reference_point
 
-__all__ = ["PORTS", "SampledLoop", "closed_loop_ss", "delay_ss", "h2_rows", "sampled_loop"]
+__all__ = ["PORTS", "SampledLoop", "closed_loop_ss", "delay_ss", "h2_rows", "sampled_loop", "smith_gramian",
+           "stein_gramian", "stein_residual"]
 
 PORTS = ("n", "theta_d", "dtheta_d", "a_ff", "w")
 
@@ -47,12 +49,58 @@ def delay_ss(n: int, d: int, dt: float):
     return control.ss(A, B, C, np.zeros((n, n)), dt)
 
 
+# SciPy solves the Stein equation of more than 10 states through the bilinear map to a
+# continuous Lyapunov equation, and warns "Input "a" has an eigenvalue pair whose sum is very
+# close to or exactly zero" when two mapped eigenvalues nearly cancel next to the largest (a
+# closed-loop mode near z = -1 beside one near z = 1, as a lightly damped ESDS stage and an
+# integrator give); it then perturbs the problem. The message is about SciPy's method, not the
+# user's input, and printed in the middle of `pidac reproduce`'s progress lines: it is
+# silenced here and the residual decides instead (:func:`stein_gramian`).
+_PAIR_WARNING = 'Input "a" has an eigenvalue pair'
+
+
+def stein_residual(A, W, Q) -> float:
+    """max |A W Aᵀ − W + Q| relative to max(|W|, |Q|)."""
+    scale = max(np.max(np.abs(W)), np.max(np.abs(Q)), np.finfo(float).tiny)
+    return float(np.max(np.abs(A @ W @ A.T - W + Q)) / scale)
+
+
+def smith_gramian(A, Q, max_doublings: int = 64) -> np.ndarray:
+    """W = Σ_k A^k Q (A^k)ᵀ by Smith's doubling (W ← W + A_k W A_kᵀ, A_k ← A_k²) for a Schur
+    stable A: each step doubles the terms summed, so a pole at radius 1 - ε needs about
+    log2(1/ε) steps; stops when a step changes W by less than one part in 1e16."""
+    W, Ak = np.array(Q, float), np.array(A, float)
+    for _ in range(max_doublings):
+        dW = Ak @ W @ Ak.T
+        W = W + dW
+        if np.max(np.abs(dW)) <= 1e-16 * np.max(np.abs(W)):
+            break
+        Ak = Ak @ Ak
+    return W
+
+
+def stein_gramian(A, Q, rtol: float = 1e-9) -> np.ndarray:
+    """W with A W Aᵀ − W + Q = 0 for a Schur-stable A: SciPy's ``solve_discrete_lyapunov``,
+    its eigenvalue-pair warning silenced (see the comment above); if its residual
+    (:func:`stein_residual`) exceeds ``rtol``, Smith's doubling, the one of the two with the
+    smaller residual."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=_PAIR_WARNING, category=RuntimeWarning)
+        W = scipy.linalg.solve_discrete_lyapunov(A, Q)
+    r = stein_residual(A, W, Q) if np.all(np.isfinite(W)) else np.inf
+    if r <= rtol:
+        return W
+    W2 = smith_gramian(A, Q)
+    return W2 if stein_residual(A, W2, Q) < r else W
+
+
 def h2_rows(A, B, C, D) -> np.ndarray:
     """RMS of each output for unit-variance white noise on every input: sqrt(diag(C W Cᵀ + D Dᵀ)),
-    W the controllability Gramian (A W Aᵀ − W + B Bᵀ = 0); inf if A is not Schur stable."""
+    W the controllability Gramian (A W Aᵀ − W + B Bᵀ = 0, :func:`stein_gramian`); inf if A is
+    not Schur stable."""
     if A.size and np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
         return np.full(C.shape[0], np.inf)
-    W = scipy.linalg.solve_discrete_lyapunov(A, B @ B.T)
+    W = stein_gramian(A, B @ B.T)
     return np.sqrt(np.maximum(np.diag(C @ W @ C.T + D @ D.T), 0.0))
 
 
