@@ -148,11 +148,12 @@ def fault_rows(t_end: float = 15.0, seeds: int = 3, *, controllers=None, faults=
             ref_flags = ref["flags"]
             ndiv = sum(r["diverged"] for r in runs)
             alive = [r for r in runs if not r["diverged"]]
-            worst = lambda key: ([max(r[key][j] for r in alive) for j in range(2)]   # noqa: E731
-                                 if alive else [math.nan, math.nan])
+            nj = len(runs[0]["rms"])                     # every joint of the arm
+            worst = lambda key: ([max(r[key][j] for r in alive) for j in range(nj)]   # noqa: E731
+                                 if alive else [math.nan] * nj)
             rms, mx = worst("rms"), worst("max")
             bound = [BOUND_FACTOR * v for v in ref["max"]]
-            kept = ndiv == 0 and not ref["diverged"] and all(mx[j] <= bound[j] for j in range(2))
+            kept = ndiv == 0 and not ref["diverged"] and all(mx[j] <= bound[j] for j in range(nj))
             flags = sorted(set().union(*(r["flags"] for r in runs)))
             new = [fl for fl in flags if fl not in ref_flags or name == "none"]
             rows.append({
@@ -173,8 +174,9 @@ def _mrad(v) -> str:
 
 def markdown_table(rows: list[dict]) -> str:
     """The rows as a markdown table, with a per-controller survival line."""
-    lines = ["| controller | fault | diverged | flags raised (new) | expected flag | rms e1/e2 [mrad] "
-             "| max e1/e2 [mrad] | bound e1/e2 [mrad] | bound kept |",
+    es = "/".join(f"e{j + 1}" for j in range(len(rows[0]["rms_error"]) if rows else 2))   # every joint
+    lines = [f"| controller | fault | diverged | flags raised (new) | expected flag | rms {es} [mrad] "
+             f"| max {es} [mrad] | bound {es} [mrad] | bound kept |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         div = f"{r['diverged']}/{r['seeds']}" if r["diverged"] else f"no ({r['seeds']})"

@@ -101,3 +101,14 @@ def test_control_over_udp_logs_every_joint(tmp_path, model):
     m = min(k, len(res.t))
     np.testing.assert_allclose(log["tau_sent"][:m], res.tau[:m], rtol=0, atol=1e-9)
     np.testing.assert_allclose(s["rms_error"], run.summary["rms_error"], rtol=0)
+
+
+def test_fault_table_rows_have_every_joint(model):
+    from pidac.paper.fault_table import fault_rows, markdown_table
+    rows = fault_rows(t_end=0.1, seeds=1, faults=["none", "noise-0.5mrad"], scenarios={"panda": "panda-pidac"})
+    direct = pidac.simulate("panda-pidac", t_end=0.1, seed=0).summary()
+    for r in rows:
+        assert len(r["rms_error"]) == len(r["max_error"]) == len(r["error_bound"]) == model.n
+    assert rows[0]["rms_error"] == direct["rms_error"]          # the fault-free row is the plain run
+    head = markdown_table(rows).splitlines()[0]
+    assert "rms " + "/".join(f"e{j}" for j in range(1, model.n + 1)) + " [mrad]" in head
