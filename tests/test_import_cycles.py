@@ -130,3 +130,17 @@ def test_the_checker_finds_cycles_of_every_import_form(tmp_path):
     assert cycles(graph) == [["fake.a", "fake.c", "fake.sub.b"]]
     (pkg / "c.py").write_text("g = 1\n")
     assert cycles(import_graph(pkg)) == []
+
+
+def test_from_scenario_finds_the_baselines_whatever_is_imported_first():
+    """Controller.from_scenario builds the subclass registered for a kind (the loop it replaced
+    imported law_controller from controller); a fresh interpreter that imports only
+    pidac.control.controller gets a LawController for a baseline and a Controller for PID-DAC."""
+    import subprocess
+    import sys
+    code = ("from pidac.control.controller import Controller\n"
+            "print(type(Controller.from_scenario('compare-tdc')).__name__,"
+            " type(Controller.from_scenario('fig7-pidac-vertical')).__name__)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["LawController", "Controller"]
