@@ -33,7 +33,7 @@ import numpy as np
 
 from ..fixed_la import congruence_sum, matvec, rows_times
 from .base_params import BaseParameters
-from .urdf import UrdfError, pinocchio_module
+from .urdf_common import UrdfError, pinocchio_module
 from .urdf_standard import INERTIAL_KEYS, build_base, spatial_inertia
 
 __all__ = ["INERTIAL_KEYS", "UrdfModel", "build_base"]
