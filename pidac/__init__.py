@@ -21,8 +21,13 @@ Names are imported on first use, so ``import pidac.control`` needs only NumPy an
 from __future__ import annotations
 
 import importlib
+import os as _os
 
 __version__ = "0.2.0"
+
+if "PIDAC_DIE_WITH_PARENT" in _os.environ:      # a child started with pidac._lifetime.child_env
+    from ._lifetime import from_environment as _from_environment
+    _from_environment()
 
 _NAMES = {
     "Scenario": "sim.scenario", "ScenarioError": "sim.scenario", "load_scenario": "sim.scenario",

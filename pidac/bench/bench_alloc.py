@@ -23,6 +23,7 @@ import os
 import subprocess
 import sys
 
+from pidac._lifetime import child_env
 from pidac.bench._common import standalone
 
 SCENARIO = "fig8-pidac-si-vertical"
@@ -71,7 +72,7 @@ def _counts(ns=(100, 7500)) -> dict:
 
 def counts_in_child(ns=(100, 7500)) -> dict:
     """:func:`_counts` in a child process started with ``NUMBA_NRT_STATS=1``; {n: counts}."""
-    env = dict(os.environ, NUMBA_NRT_STATS="1")
+    env = child_env(dict(os.environ, NUMBA_NRT_STATS="1"))
     code = ("import json; from pidac.bench import bench_alloc as b; "
             "print(json.dumps(b._counts(%r)))" % (tuple(ns),))
     p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,

@@ -16,13 +16,14 @@ import sys
 import tempfile
 import time
 
+from pidac._lifetime import child_env
 from pidac.bench._common import standalone
 
 SCENARIO = "fig8-pidac-si-vertical"
 
 
 def _run(cache: str, out: str, figures: bool) -> float:
-    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    env = child_env(dict(os.environ, NUMBA_CACHE_DIR=cache))
     cmd = [sys.executable, "-m", "pidac", "run", SCENARIO, "--out", out]
     if not figures:
         cmd.append("--no-figures")

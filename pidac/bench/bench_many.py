@@ -24,6 +24,7 @@ from __future__ import annotations
 import sys
 import time
 
+from pidac._lifetime import child_env
 from pidac.bench._common import standalone
 
 SCENARIO = "fig8-pidac-si-vertical"
@@ -63,7 +64,8 @@ def hardware_scaling(k: int, t_end: float) -> dict:
     code = _CHILD % (SCENARIO, t_end, k)
 
     def start():
-        return subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+        return subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True,
+                                env=child_env())
     one = float(start().communicate()[0])
     a, b = start(), start()
     two = [float(a.communicate()[0]), float(b.communicate()[0])]

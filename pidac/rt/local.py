@@ -3,7 +3,8 @@
 ``with LocalServer(sc, options) as srv: ... srv.address ...`` forks a child that binds
 ``options.host`` (127.0.0.1 by default), reports its address and serves until
 :meth:`LocalServer.stop` (SIGTERM), ``options.idle_exit`` (default here 60 s, so a child
-whose parent died still ends) or ``max_sessions``. The child is forked from the caller, so the
+whose parent died still ends) or ``max_sessions``; it also gets SIGTERM when its parent ends,
+however it ends (:func:`pidac._lifetime.die_with_parent`). The child is forked from the caller, so the
 compiled plant the caller already loaded is not loaded again. ``sessions`` holds the child's
 session summaries once it has stopped.
 """
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import multiprocessing as mp
+import os
 import signal
 
 from .server import PlantServer, ServerOptions
@@ -18,9 +20,11 @@ from .server import PlantServer, ServerOptions
 __all__ = ["LocalServer"]
 
 
-def _child(sc, options, conn, fifo: bool, cpus) -> None:
+def _child(sc, options, conn, fifo: bool, cpus, parent_pid: int) -> None:
     """The child process: bind, report the address (or the error), serve, report the sessions."""
+    from .._lifetime import die_with_parent
     from .timing import request_realtime
+    die_with_parent(parent_pid, sig=signal.SIGTERM)     # SIGTERM: stop serving, close the socket
     try:
         srv = PlantServer(sc, options)
     except OSError as e:
@@ -53,7 +57,7 @@ class LocalServer:
         """Fork the child and wait for its address (``start_timeout``); returns self."""
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe(duplex=False)
-        self._p = ctx.Process(target=_child, args=(self.sc, self.options, child, self.fifo, self.cpus),
+        self._p = ctx.Process(target=_child, args=(self.sc, self.options, child, self.fifo, self.cpus, os.getpid()),
                               daemon=True)
         self._p.start()
         child.close()

@@ -25,6 +25,8 @@ How the pool is set up, and why:
   same limit, restored afterwards.
 - Work is sent in chunks of several scenarios (fewer round trips); the progress bar (tqdm, on
   stderr) advances per finished scenario chunk.
+- Workers end with the calling process however it ends, ``kill -9`` included
+  (:func:`pidac._lifetime.die_with_parent` in the initializer).
 """
 from __future__ import annotations
 
@@ -151,7 +153,10 @@ def _run_chunk(start, scs, t_end, arrays):
     return start, [_one(sc, t_end, arrays) for sc in scs]
 
 
-def _worker_init():
+def _worker_init(parent_pid=None):
+    """Pool worker start: end with the parent (``pidac._lifetime``), one BLAS thread."""
+    from .._lifetime import die_with_parent
+    die_with_parent(parent_pid)
     limit_blas_threads(1)
 
 
@@ -236,7 +241,7 @@ def simulate_many(scenarios, *, workers: int | None = None, t_end: float | None 
         with one_blas_thread_env():
             ctx = mp.get_context(start_method)
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                     initializer=_worker_init) as ex:
+                                     initializer=_worker_init, initargs=(os.getpid(),)) as ex:
                 futs = [ex.submit(_run_chunk, a, scs[a:b], t_end, arrays)
                         for a, b in _chunks(n, workers, chunksize)]
                 try:

@@ -11,6 +11,8 @@ of N worker processes on 127.0.0.1 (``--local-cluster N``).
   ``distributed.worker.multiprocessing-method``), as the local pool does: the workers inherit
   the loop this process has compiled, instead of each importing pidac and loading numba's
   cache again (seconds per worker on this machine, against a fraction of a second).
+- The LocalCluster's workers end with this process, however it ends (``kill -9`` included):
+  the warm-up plugin calls :func:`pidac._lifetime.die_with_parent` in each of them.
 - The LocalCluster binds 127.0.0.1 only: scheduler, nannies and workers; no dashboard, and
   its HTTP endpoint on a free port, never 8787 (a scheduler takes 8787 unless told otherwise).
 - An unreachable scheduler is a one-line :class:`SweepError` within ``timeout`` seconds (a
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import logging
 import multiprocessing as mp
+import os
 import socket
 
 import dask
@@ -33,15 +36,22 @@ __all__ = ["DaskBackend"]
 
 
 class _WarmUp(WorkerPlugin):
-    """On each worker: one BLAS thread, then one sample of the base (compiles the loop once)."""
+    """On each worker: end with this process if it started the cluster, one BLAS thread, then
+    one sample of the base (compiles the loop once)."""
 
     idempotent = False
 
-    def __init__(self, scenario):
-        self.scenario = scenario
+    def __init__(self, scenario, parent_pid: int | None = None):
+        self.scenario, self.parent_pid = scenario, parent_pid
 
     def setup(self, worker):
         from ..sim.batch import limit_blas_threads
+        if self.parent_pid is not None:
+            import os
+
+            from .._lifetime import die_with_parent
+            if os.getpid() != self.parent_pid:       # a worker process, not this one
+                die_with_parent(self.parent_pid)
         limit_blas_threads(1)
         warm_up(self.scenario)
 
@@ -126,7 +136,8 @@ class DaskBackend:
             w, v = next(iter(bad.items()))
             raise SweepError(f"{where}: worker {w} runs pidac {v}, this is {__version__}")
         try:
-            self.client.register_plugin(_WarmUp(job.base), name="pidac-sweep-warm-up")
+            parent = os.getpid() if self.cluster is not None else None   # a cluster started here
+            self.client.register_plugin(_WarmUp(job.base, parent), name="pidac-sweep-warm-up")
         except Exception as e:  # noqa: BLE001 - the warm-up run failed on a worker
             raise SweepError(f"{where}: warming the workers up failed ({type(e).__name__}: "
                              f"{(str(e).splitlines() or [''])[0]})") from None

@@ -6,16 +6,14 @@ tqdm progress bar. What differs is that rows come back chunk by chunk, as they f
 caller can write them at once, and that a run's failure is its row, not the pool's.
 
 Workers ignore SIGINT (Ctrl-C reaches the whole process group; the parent alone decides what
-to keep), and each worker exits by itself within about a second once its parent is gone
-(a ``kill -9`` of the parent leaves no worker behind).
+to keep), and each worker ends with its parent, however the parent ends (a ``kill -9`` of the
+parent leaves no worker behind: :func:`pidac._lifetime.die_with_parent`).
 """
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
 import signal
-import threading
-import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from .worker import run_chunk
@@ -41,23 +39,10 @@ def progress_bar(total: int, enabled: bool):
     return _batch()._Bar(total, enabled, "pidac sweep")
 
 
-def _watch_parent(period: float = 0.5) -> None:
-    """A daemon thread that ends this worker within ``period`` s once its parent is gone."""
-    ppid = os.getppid()
-
-    def watch():
-        while True:
-            time.sleep(period)
-            if os.getppid() != ppid:       # re-parented: the sweep is gone
-                os._exit(1)
-    threading.Thread(target=watch, name="pidac-watch-parent", daemon=True).start()
-
-
-def _worker_init() -> None:
-    """Pool worker start: one BLAS thread, Ctrl-C left to the parent, the parent watched."""
-    _batch()._worker_init()                 # one BLAS thread
+def _worker_init(parent_pid: int) -> None:
+    """Pool worker start: ends with the parent, one BLAS thread, Ctrl-C left to the parent."""
+    _batch()._worker_init(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _watch_parent()
 
 
 class PoolBackend:
@@ -93,7 +78,7 @@ class PoolBackend:
             return
         ex = ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)),
                                  mp_context=mp.get_context(self.start_method),
-                                 initializer=_worker_init)
+                                 initializer=_worker_init, initargs=(os.getpid(),))
         futs = []
         try:
             with _batch().one_blas_thread_env():      # workers start on submit

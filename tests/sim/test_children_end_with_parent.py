@@ -1,0 +1,115 @@
+"""Children pidac starts end with their parent, however it ends: a parent that has started a
+plant server, a ``simulate_many`` pool (and, with the sweep extra, a Dask LocalCluster) is
+killed with SIGKILL, and every process below it must be gone within a bounded time.
+
+Judged on /proc (a zombie counts as gone: it runs nothing). Both mechanisms of
+``pidac._lifetime`` are tried: the kernel's parent-death signal (prctl) and the fallback
+watchdog thread (prctl disabled in the parent before it forks, so its children inherit that)."""
+from __future__ import annotations
+
+import os
+import select
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+
+_PARENT = textwrap.dedent("""
+    import sys
+    import pidac
+    import pidac._lifetime as lt
+    if sys.argv[1] == "watchdog":
+        lt._prctl_pdeathsig = lambda sig: False         # as on a system without prctl
+    from pidac.rt.local import LocalServer
+    sc = pidac.load_scenario("fig8-pidac-si-vertical")
+    pidac.simulate(sc, t_end=sc.simulation.dt)        # compiled (or loaded) before the clock starts
+    srv = LocalServer(sc).start()
+    if sys.argv[2] == "dask":
+        from pidac.sweep.dask_backend import DaskBackend
+        from pidac.sweep.worker import Job, warm_up
+        warm_up(sc)
+        b = DaskBackend(local_cluster=2, timeout=20).connect()
+        b.prepare(Job(sc, ("rms_error",)))
+    print("ready", flush=True)
+    long = sc.with_(simulation={"t_end": 120.0})
+    pidac.simulate_many([long] * 8, workers=2, progress=False)   # minutes: killed long before
+""")
+
+
+def _state(pid: int) -> str | None:
+    """The process's state letter from /proc (None: no such process)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError, IndexError):
+        return None
+
+
+def _alive(pid: int) -> bool:
+    return _state(pid) not in (None, "Z", "X")
+
+
+def _descendants(root: int) -> set[int]:
+    kids: dict[int, list[int]] = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat") as f:
+                    ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            kids.setdefault(ppid, []).append(int(d))
+    out, todo = set(), [root]
+    while todo:
+        for c in kids.get(todo.pop(), []):
+            if c not in out:
+                out.add(c)
+                todo.append(c)
+    return out
+
+
+@pytest.mark.parametrize("backend", ["pool", "dask"])
+@pytest.mark.parametrize("how", ["prctl", "watchdog"])
+def test_children_end_when_parent_is_killed(how, backend):
+    if backend == "dask":
+        pytest.importorskip("distributed")
+    want = 1 + 2 + (2 if backend == "dask" else 0)      # server, pool workers, Dask workers
+    parent = subprocess.Popen([sys.executable, "-c", _PARENT, how, backend],
+                              stdout=subprocess.PIPE, text=True)
+    seen: set[int] = set()
+    try:
+        ready, _, _ = select.select([parent.stdout], [], [], 600)   # a first compile takes minutes here
+        assert ready and parent.stdout.readline().strip() == "ready"
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 120:
+            seen |= {p for p in _descendants(parent.pid) if _alive(p)}
+            live_kids = [p for p in _descendants(parent.pid) if _alive(p)]
+            if len(live_kids) >= want:
+                break
+            time.sleep(0.1)
+        assert len(seen) >= want, f"expected {want} children at least, saw {sorted(seen)}"
+        time.sleep(0.5)                   # the pool's workers are running their first runs
+        seen |= _descendants(parent.pid)
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait(10)
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 10 and any(_alive(p) for p in seen):
+            time.sleep(0.05)
+        left = {p: _state(p) for p in seen if _alive(p)}
+        assert not left, f"children still alive {time.monotonic() - t0:.1f} s after the parent's SIGKILL: {left}"
+    finally:
+        if parent.poll() is None:
+            seen |= _descendants(parent.pid)
+            parent.kill()
+            parent.wait(10)
+        for p in seen:
+            if _alive(p):
+                try:
+                    os.kill(p, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
