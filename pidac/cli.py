@@ -89,6 +89,8 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo experiment (Figs. 9-11)")
     rp.add_argument("--no-analysis", action="store_true",
                     help="skip the stability analysis, the tuned designs and the differentiators")
+    rp.add_argument("--workers", type=positive_int,
+                    help="processes for the report's independent parts (default: the cores available)")
 
     f = sub.add_parser("faults", help="run every fault under every controller; write DIR/faults.md")
     f.add_argument("--out", required=True, help="output folder")
@@ -138,7 +140,8 @@ def _cmd_reproduce(a) -> int:
     from .sim.output import check_writable
     from .paper.report import reproduce
     check_writable(a.out)
-    path = reproduce(out=a.out, t_end=a.t_end, seeds=a.seeds, mujoco=not a.no_mujoco, analysis=not a.no_analysis)
+    path = reproduce(out=a.out, t_end=a.t_end, seeds=a.seeds, mujoco=not a.no_mujoco, analysis=not a.no_analysis,
+                     workers=a.workers)
     print(f"report: {path}")
     return 0
 

@@ -19,7 +19,8 @@ import math
 
 import numpy as np
 
-__all__ = ["limit_cycle_prediction", "predicted_limit", "validation_rows", "validation_section"]
+__all__ = ["CYCLE_SCALES", "LIMITS", "interleave", "limit_cycle_prediction", "measured_cycles", "predicted_limit",
+           "validation_rows", "validation_section"]
 
 
 def _sweep(load):
@@ -47,8 +48,9 @@ def _sweep(load):
     return rows
 
 
-def validation_rows(t_end: float | None = None) -> list[dict]:
-    """Predicted and simulated verdicts of every sweep row and of the two faults."""
+def validation_rows(t_end: float | None = None, *, part: int = 0, parts: int = 1) -> list[dict]:
+    """Predicted and simulated verdicts of every sweep row and of the two faults (with
+    ``parts`` > 1: only the rows ``part::parts``, for a pool; :func:`interleave` puts them back)."""
     from ..sim.scenario import load_scenario
     from ..sim.simulate import simulate
     from .analyze import analyze
@@ -60,7 +62,7 @@ def validation_rows(t_end: float | None = None) -> list[dict]:
         items.append(("faults", f"{name}, delay-1", sc.with_(faults={"delay": 1}), None, {}))
         items.append(("faults", f"{name}, payload-dropped", sc.with_(payload=[{"t": tc, "mp": 0.0}]), None,
                       {"payload": 0.0}))
-    for fam, label, sc, ratio, kw in items:
+    for fam, label, sc, ratio, kw in items[part::parts]:
         a = analyze(sc, **kw)
         s = simulate(sc, t_end=t_end)
         out.append({"family": fam, "row": label, "ratio": ratio, "predicted_stable": a.stable,
@@ -69,6 +71,22 @@ def validation_rows(t_end: float | None = None) -> list[dict]:
                     "simulated_stable": not s.diverged, "t_diverged": s.t_diverged,
                     "agree": a.stable == (not s.diverged), "frozen_agree": a.frozen_stable == (not s.diverged)})
     return out
+
+
+def interleave(chunks: list[list]) -> list:
+    """The rows of ``validation_rows(part=i, parts=len(chunks))`` for i = 0, 1, ... in the order
+    of one ``validation_rows()``."""
+    out = [None] * sum(len(c) for c in chunks)
+    for i, c in enumerate(chunks):
+        out[i::len(chunks)] = c
+    return out
+
+
+#: the stability limits the section predicts: (scenario, what varies, bracket)
+LIMITS = tuple((b, v, lo, hi) for b in ("fig6-pid-vertical", "fig7-pidac-vertical")
+               for v, lo, hi in (("kd", 1.2, 1.4), ("ia", 2e-4, 1e-4)))
+#: the M̂ scales of the limit-cycle prediction and measurement
+CYCLE_SCALES = (1.1, 1.5)
 
 
 def predicted_limit(base: str, vary: str, lo: float, hi: float, iters: int = 10) -> float:
@@ -153,10 +171,8 @@ def validation_section(t_end: float | None = None, seeds: int = 3) -> dict:
     from ..sim.batch import blas_threads_limited
     with blas_threads_limited(1):
         rows = validation_rows(t_end)
-        limits = {(b, v): predicted_limit(b, v, lo, hi)
-                  for b in ("fig6-pid-vertical", "fig7-pidac-vertical")
-                  for v, lo, hi in (("kd", 1.2, 1.4), ("ia", 2e-4, 1e-4))}
-        lc = {s: limit_cycle_prediction(s) for s in (1.1, 1.5)}
-        meas = {s: measured_cycles(s, seeds) for s in (1.1, 1.5)}
+        limits = {(b, v): predicted_limit(b, v, lo, hi) for b, v, lo, hi in LIMITS}
+        lc = {s: limit_cycle_prediction(s) for s in CYCLE_SCALES}
+        meas = {s: measured_cycles(s, seeds) for s in CYCLE_SCALES}
     from .validate_md import markdown
     return markdown(rows, limits, lc, meas)

@@ -19,11 +19,11 @@ from .html import write_report_html
 from ..sim.output import atomic_dir, to_json, write_run
 from ..sim.scenario import load_scenario
 from ..sim.simulate import simulate
+from .experiment import EXPERIMENT, _experiment_available, _experiment_run, _section_experiment
 
 __all__ = ["reproduce", "PAPER_FIGURES"]
 
 PAPER_FIGURES = ["fig5-pid-horizontal", "fig6-pid-vertical", "fig7-pidac-vertical", "fig8-pidac-si-vertical"]
-EXPERIMENT = ["fig9-exp-pid", "fig10-exp-pidac", "fig11-exp-pidac-si"]
 
 
 class _Progress:
@@ -35,6 +35,7 @@ class _Progress:
 
     def __call__(self, what: str):
         self.n += 1
+        # one line per step; the parts in the pool print a line as each finishes
         print(f"[{time.perf_counter() - self.t0:6.1f} s] {what}", file=sys.stderr, flush=True)
 
 
@@ -71,19 +72,23 @@ def _agg(vals):
 
 # ----------------------------------------------------------------------------- sections
 
-def _section_figures(tmp, t_end, progress):
-    rows, res = [], {}
-    for base in PAPER_FIGURES:
-        for name in (base, base + "-printed"):
-            progress(f"run {name}")
-            r = simulate(name, t_end=t_end)
-            write_run(r, tmp / name)
-            res[name] = r
-            s = r.summary()
-            rows.append(f"| `{name}` | {r.meta['controller']} | {r.meta['plane']} | {r.meta['variant']} | "
-                        f"{_status(r)} | {_mrad(s['rms_error'])} | {_mrad(s['max_error'])} | "
-                        f"{_mrad(s['rms_error_after_change']) if s['rms_error_after_change'] else '—'} | "
-                        f"[fig]({name}/error.png) |")
+def _figure_rows(tmp, base, t_end, progress) -> list[str]:
+    """The runs of one paper figure (working and printed), written to ``tmp``; their table rows."""
+    rows = []
+    for name in (base, base + "-printed"):
+        progress(f"run {name}")
+        r = simulate(name, t_end=t_end)
+        write_run(r, tmp / name)
+        s = r.summary()
+        rows.append(f"| `{name}` | {r.meta['controller']} | {r.meta['plane']} | {r.meta['variant']} | "
+                    f"{_status(r)} | {_mrad(s['rms_error'])} | {_mrad(s['max_error'])} | "
+                    f"{_mrad(s['rms_error_after_change']) if s['rms_error_after_change'] else '—'} | "
+                    f"[fig]({name}/error.png) |")
+    return rows
+
+
+def _section_figures(rows: list[str]) -> str:
+    """Section 1 from the rows of :func:`_figure_rows`, in :data:`PAPER_FIGURES` order."""
     md = ["## 1. The paper's simulations (Figs. 5-8)", "",
           "Errors are θ_d − θ on the true angles, in mrad, joint 1 / joint 2. *working* = Table 1-2 plus "
           "5e-4 kg m² rotor inertia per joint (why: §4); *printed* = Table 1-2 exactly.", "",
@@ -92,7 +97,7 @@ def _section_figures(tmp, t_end, progress):
     for base in PAPER_FIGURES:
         md.append(f"![{base}]({base}/error.png)")
     md.append("")
-    return "\n".join(md), res
+    return "\n".join(md)
 
 
 _ALT = {"arm": {"rotor_inertia": [0.0, 0.0]}, "controller": {"kd": [1.2, 1.2]}}
@@ -245,49 +250,6 @@ def _section_friction(t_end, progress):
     return "\n".join(md)
 
 
-def _section_experiment(tmp, t_end, progress):
-    try:
-        import mujoco  # noqa: F401
-    except ImportError:
-        return "## 6. The experiment on MuJoCo (Figs. 9-11)\n\nMuJoCo is not installed: skipped.\n", []
-    from ..sim.scenario import builtin_names
-    if not all(n in builtin_names() for n in EXPERIMENT):
-        return "## 6. The experiment on MuJoCo (Figs. 9-11)\n\nExperiment scenarios not available.\n", []
-    res = []
-    for n in EXPERIMENT:
-        progress(f"run {n} (MuJoCo)")
-        r = simulate(n, t_end=t_end)
-        write_run(r, tmp / n)
-        res.append(r)
-    from ..sim.plots import plot_overlay
-    plot_overlay(res, [f"{r.scenario} ({r.meta['controller']})" for r in res], tmp / "experiment-joint2.png", joint=1,
-                 title="MuJoCo arm, vertical plane, joint 2 (Figs. 9-11)")
-    tc = res[0].t_change
-    rows = []
-    for r in res:
-        a = rms_window(r, tc) if tc is not None else [math.nan] * 2
-        rows.append(f"| `{r.scenario}` | {r.meta['controller']} | {_status(r)} | {_mrad(rms_window(r)[1:])} | "
-                    f"{_mrad(np.asarray(a)[1:])} | {', '.join(r.summary()['faults']) or '—'} |")
-    order = sorted(res, key=lambda r: rms_window(r)[1] if not r.diverged else math.inf)
-    rank = " < ".join(r.meta["controller"] for r in order)
-    j2 = {r.meta["controller"]: rms_window(r)[1] for r in res}
-    r_si, r_dac = j2["pidac-si"] / j2["pidac"], j2["pidac"] / j2["pid"]
-    holds = bool(r_si <= 0.95 and r_dac <= 0.95)       # each at least 5 % better, as in §2
-    md = ["## 6. The experiment on MuJoCo (Figs. 9-11)", "",
-          "The real arm of Sec. 5 is stood in for by MuJoCo with effects the controller's model does not "
-          "know (see each scenario's TOML): rotor inertia, MuJoCo's frictionloss, a torque limit. "
-          "Payload +0.150 kg at 10 s; joint 2 as in the paper.", "",
-          "| scenario | controller | result | RMS joint 2 [mrad] | after change | flags |",
-          "|---|---|---|---|---|---|", *rows, "",
-          f"Ranking by joint-2 RMS (best first): {rank}; PID-DAC+SI / PID-DAC = {r_si:.2f}, PID-DAC / PID = "
-          f"{r_dac:.3f}. The paper: PID-DAC+SI best, then PID-DAC, then PID; with the criterion 'each at "
-          f"least 5 % lower' this **{'holds' if holds else 'does not hold'}** here.", "",
-          "![experiment](experiment-joint2.png)", ""]
-    claims = [{"claim": "exp", "paper": "PID-DAC+SI outperforms PID and PID-DAC on the arm (Figs. 9-11)",
-               "measured": f"{rank} (SI/DAC {r_si:.2f}, DAC/PID {r_dac:.3f})", "holds": holds}]
-    return "\n".join(md), claims
-
-
 def _section_timing(progress):
     """Claims 5-6 from the benchmark scripts (short runs; ``pidac bench`` has the full table)."""
     progress("timing (claims 5-6)")
@@ -338,56 +300,100 @@ def _glance(claims) -> str:
                       "| claim | variant | the paper says | holds here |", "|---|---|---|---|", *rows, ""])
 
 
-def _sections_analysis(tmp, t_end, seeds, progress) -> list[str]:
-    """The stability analysis against the simulation, the tuned designs, the differentiators."""
+def _has_control() -> bool:
     try:
         import control  # noqa: F401  (the analysis extra)
     except ImportError:
-        return ["## Stability analysis\n\nNot run: the analysis needs python-control "
-                "(`pip install 'pidac[analysis]'`).\n"]
-    from ..analysis import differentiator_section, tuned_section, validation_section
-    progress("stability analysis against the simulation")
-    out = [validation_section(t_end=t_end, seeds=min(seeds, 3))["markdown"]]
-    progress("tuned designs under the fault table")
-    out.append(tuned_section(["fig7-pidac-vertical-tuned", "fig8-pidac-si-vertical-tuned"], seeds=seeds)["markdown"])
-    progress("differentiators compared")
-    out.append(differentiator_section(tmp))
-    from .differentiators import closed_loop_section
-    progress("differentiators in the closed loop")
-    out.append(closed_loop_section(t_end, seeds=min(seeds, 3))["markdown"])
-    return out
+        return False
+    return True
+
+
+def _no_analysis() -> str:
+    return ("## Stability analysis\n\nNot run: the analysis needs python-control "
+            "(`pip install 'pidac[analysis]'`).\n")
+
+
+def _quiet(what: str) -> None:
+    """The sections' own progress lines, silenced in the pool (it prints one line per part)."""
+
+
+def _warm_up(mujoco: bool) -> None:
+    """Compile (or load from numba's cache) the kernels the parts use, once, before the pool
+    forks: one sample of the compiled loop, and of the MuJoCo loop's controller."""
+    simulate("fig8-pidac-si-vertical", t_end=2e-3)
+    if mujoco and _experiment_available() is None:
+        simulate(EXPERIMENT[-1], t_end=2e-3)
+
+
+def _analysis_sections(got: dict) -> list[str]:
+    """The analysis sections in the report's order, from the pool's results (or the reason they are missing)."""
+    if "analysis-tuned" not in got:
+        return [_no_analysis()]
+    from .studies_parts import validation_keys, validation_markdown
+    val = validation_markdown({k: got[("validation", *k)] for k in validation_keys()})
+    return [val] + [got[f"analysis-{k}"] for k in ("tuned", "differentiators", "closed-loop")]
+
+
+def _parts(tmp, t_end, seeds, mujoco, analysis) -> list:
+    """The report's independent parts, longest first (for :func:`pidac.paper.parallel.run_parts`)."""
+    from ..paper.fault_table import fault_report
+    from .parallel import Part
+    from .studies_parts import analysis_part, studies_part, validation_keys, validation_part
+    parts = []
+    if mujoco and _experiment_available() is None:
+        parts += [Part(n, f"run {n} (MuJoCo)", _experiment_run, (tmp, n, t_end, _quiet))
+                  for n in EXPERIMENT]
+    parts.append(Part("studies", "M̂ and identification studies", studies_part, (seeds, t_end)))
+    if analysis and _has_control():
+        parts += [Part(("validation", *k), f"stability analysis against the simulation, {' '.join(map(str, k))}",
+                       validation_part, (k, t_end, seeds)) for k in validation_keys()]
+        parts += [Part(f"analysis-{k}", label, analysis_part, (k, tmp, t_end, seeds))
+                  for k, label in (("tuned", "tuned designs under the fault table"),
+                                   ("differentiators", "differentiators compared"),
+                                   ("closed-loop", "differentiators in the closed loop"))]
+    parts += [Part("faults", "fault table", fault_report, (), {"t_end": t_end}),
+              *[Part(("figure", b), f"runs and figures of {b}", _figure_rows, (tmp, b, t_end, _quiet))
+                for b in PAPER_FIGURES],
+              Part("claims", "claims 1-4, both variants", _section_claims, (seeds, t_end, _quiet)),
+              Part("readings", "Eq. 1 and ESDS readings", _section_readings, (t_end, _quiet)),
+              Part("deviation", "deviation sweep", _section_deviation, (t_end, _quiet)),
+              Part("friction", "friction treatment", _section_friction, (t_end, _quiet))]
+    return parts
 
 
 def reproduce(*, out, t_end: float | None = None, seeds: int = 5, mujoco: bool = True,
-              analysis: bool = True) -> Path:
+              analysis: bool = True, workers: int | None = None) -> Path:
     """Run everything and write ``out/report.md``; returns its path. ``analysis``: also the
-    stability analysis, the tuned designs and the differentiators (python-control)."""
+    stability analysis, the tuned designs and the differentiators (python-control). The independent
+    parts run over ``workers`` processes (default: the cores available; 1: in this process);
+    the timing of claims 5-6 runs afterwards, alone."""
+    from .parallel import run_parts
     progress = _Progress()
     t_start = time.perf_counter()
     out = Path(out)
     with atomic_dir(out) as tmp:
-        fig_md, res = _section_figures(tmp, t_end, progress)
-        claims_md, claims = _section_claims(seeds, t_end, progress)
-        parts = [fig_md, claims_md, _section_readings(t_end, progress), _section_deviation(t_end, progress),
-                 _section_friction(t_end, progress)]
+        _warm_up(mujoco)
+        progress("kernels compiled or loaded; the independent parts start")
+        got = run_parts(_parts(tmp, t_end, seeds, mujoco, analysis), progress=progress, workers=workers)
+        fig_md = _section_figures([row for b in PAPER_FIGURES for row in got[("figure", b)]])
+        claims_md, claims = got["claims"]
+        parts = [fig_md, claims_md, got["readings"], got["deviation"], got["friction"]]
         if mujoco:
-            exp_md, exp_claims = _section_experiment(tmp, t_end, progress)
+            why = _experiment_available()
+            if why is None:
+                exp_md, exp_claims = _section_experiment(tmp, [got[n] for n in EXPERIMENT])
+            else:
+                exp_md, exp_claims = f"## 6. The experiment on MuJoCo (Figs. 9-11)\n\n{why}\n", []
             parts.append(exp_md)
             claims += exp_claims
         t_md, t_claims = _section_timing(progress)
         parts.append(t_md)
         claims += t_claims
-        from ..paper.fault_table import fault_report
-        from ..paper.studies import identification_study, mhat_study
-        for fn, label, kw in ((mhat_study, "M̂ study", {"seeds": seeds, "t_end": t_end}),
-                              (identification_study, "identification study", {"seeds": seeds, "t_end": t_end}),
-                              (fault_report, "fault table", {"t_end": t_end})):
-            progress(label)
-            r = fn(**kw)
+        for r in [*got["studies"], got["faults"]]:
             parts.append(r["markdown"])
             claims += r.get("claims", [])
         if analysis:
-            parts += _sections_analysis(tmp, t_end, seeds, progress)
+            parts += _analysis_sections(got)
         head = ["# pidac: reproduction of 'Performance Improvement of PID-DAC-Nonlinear-Compensator by "
                 "Applying Online System Identification'", "",
                 f"Generated by `pidac reproduce` in {time.perf_counter() - t_start:.1f} s"

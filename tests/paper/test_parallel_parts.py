@@ -1,0 +1,31 @@
+"""The report's pool (pidac.paper.parallel): every part's result under its key, the same from
+2 workers as from 1, a progress line per part; the stability analysis's rows put back in order."""
+from __future__ import annotations
+
+import os
+
+from pidac.analysis.validate import interleave
+from pidac.paper.parallel import Part, run_parts
+
+
+def _square_and_pid(x):
+    return x * x, os.getpid()
+
+
+def test_pool_results_equal_serial_and_each_part_reports():
+    parts = [Part(("sq", i), f"square {i}", _square_and_pid, (i,)) for i in range(7)]
+    lines = []
+    serial = run_parts(parts, progress=lines.append, workers=1)
+    pooled = run_parts(parts, progress=lines.append, workers=2)
+    assert {k: v[0] for k, v in serial.items()} == {k: v[0] for k, v in pooled.items()} == \
+        {("sq", i): i * i for i in range(7)}
+    assert {v[1] for v in serial.values()} == {os.getpid()}          # workers=1: this process
+    assert os.getpid() not in {v[1] for v in pooled.values()}        # 2 workers: not this one
+    assert len(lines) == 14 and all(line.startswith("done square ") for line in lines)
+
+
+def test_interleave_restores_the_order_of_one_pass():
+    for n in (0, 1, 5, 52):
+        items = list(range(n))
+        for k in (1, 3, 4):
+            assert interleave([items[i::k] for i in range(k)]) == items
