@@ -105,7 +105,9 @@ def _parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="timing of the blocks, the controller step and whole runs")
     b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
-    b.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+    b.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run, about 30 s)")
+    b.add_argument("--large", action="store_true",
+                   help="also the scale figures: the 10,000-run sweep, the 60 s real-time run (minutes)")
     b.add_argument("--only", metavar="NAME", nargs="+", help="only these benchmarks (e.g. bench_rls bench_loop)")
     for mod in _EXTENSIONS:
         importlib.import_module(f".{mod}", __package__).add_parser(sub)
@@ -168,7 +170,7 @@ def _cmd_bench(a) -> int:
     bad = [m for m in (a.only or ()) if m not in MODULES]
     if bad:
         raise UserError(f"unknown benchmark {bad[0]!r}; choose from {', '.join(MODULES)}")
-    run_bench(json_path=a.json, quick=a.quick, only=tuple(a.only) if a.only else None)
+    run_bench(json_path=a.json, quick=a.quick, only=tuple(a.only) if a.only else None, large=a.large)
     return 0
 
 

@@ -11,13 +11,23 @@ The measurements are the modules ``pidac.bench.bench_*`` (each runnable on its o
 - ``bench_compile``:    ``pidac run`` with an empty numba cache, then from the cache
 
 Every comparison is measured side by side in one run (interleaved repetitions) and reported
-as a ratio; the figures are medians after a warm-up. ``quick=True`` is a smoke run for CI:
-short horizons and few repetitions, no 1,000-run pool and no cold compile, so its figures are
-indicative only and the target column is not judged.
+as a ratio; the figures are medians after a warm-up. Three sizes:
+
+- ``quick=True`` (``pidac bench --quick``, meant to take at most 30 s): a smoke run for CI,
+  short horizons and few repetitions, no cold compile; its figures are indicative only and the
+  target column is not judged;
+- the default (meant to take at most 3 min): every figure with its target, the pools and
+  sweeps at a few hundred to 1,000 runs, a 20 s real-time run;
+- ``large=True`` (``--large``): the scale figures as well, the 10,000-run sweep and the 60 s
+  real-time run (several minutes).
+
+Each figure is printed (on stderr) with its target as soon as its benchmark finishes; the
+whole table follows at the end.
 """
 from __future__ import annotations
 
 import importlib
+import inspect
 import json
 import math
 import sys
@@ -224,8 +234,26 @@ def _rows_rooms(r: dict, quick: bool) -> list[dict]:
     return rows
 
 
-def run_bench(json_path: str | None = None, quick: bool = False, only: tuple | None = None) -> dict:
-    """Run the benchmarks, print the table, optionally write everything as JSON; returns it."""
+def _print_rows(rows: list[dict]) -> None:
+    """Each figure of a benchmark that just finished, with its target, on stderr."""
+    for row in rows:
+        unit = " " + row["unit"] if row["unit"] else ""
+        met = "" if row["ok"] is None else ("  met" if row["ok"] else "  NOT MET")
+        tgt = f"  (target {row['target']}{met})" if row["target"] else ""
+        print(f"  {row['figure']}: {_f(row['value'], unit)}{tgt}", file=sys.stderr, flush=True)
+
+
+def _measure(mod, quick: bool, large: bool):
+    """``mod.measure`` at the asked size (``large`` only to the benchmarks that have it)."""
+    if large and "large" in inspect.signature(mod.measure).parameters:
+        return mod.measure(quick=quick, large=True)
+    return mod.measure(quick=quick)
+
+
+def run_bench(json_path: str | None = None, quick: bool = False, only: tuple | None = None,
+              large: bool = False) -> dict:
+    """Run the benchmarks, print each figure as it finishes and then the table, optionally
+    write everything as JSON; returns it. ``quick``/``large``: the sizes of the module docstring."""
     from .. import __version__
     p = check_json_path(json_path)
     names = [m for m in MODULES if only is None or m in only]
@@ -241,8 +269,11 @@ def run_bench(json_path: str | None = None, quick: bool = False, only: tuple | N
             continue
         print(f"pidac bench: {name} ...", file=sys.stderr, flush=True)
         t0 = time.perf_counter()
-        results[name] = _load(name).measure(quick=quick)
+        results[name] = _measure(_load(name), quick, large and not quick)
         took[name] = time.perf_counter() - t0
+        one = {name: results[name]}
+        print(f"pidac bench: {name} took {took[name]:.1f} s", file=sys.stderr, flush=True)
+        _print_rows(_rows(one, quick) + _rows_rooms(one, quick))
     rows = _rows(results, quick) + _rows_rooms(results, quick)
     table = format_table(rows, results)
     m = _common.machine()
@@ -251,7 +282,7 @@ def run_bench(json_path: str | None = None, quick: bool = False, only: tuple | N
     print(table)
     if skipped:
         print("skipped: " + ", ".join(f"{k} ({v})" for k, v in skipped.items()))
-    doc = {"pidac": __version__, "quick": quick, "machine": m, "rows": rows, "results": results,
+    doc = {"pidac": __version__, "quick": quick, "large": large, "machine": m, "rows": rows, "results": results,
            "seconds": took, "skipped": skipped}
     if p is not None:
         write_json_atomic(p, json.dumps(doc, indent=2, default=float))

@@ -5,7 +5,7 @@ its own seed and a 1e-6 rad seeded start perturbation (so no two runs are alike)
 cores (2 here):
 
 - ``n_scaling``: wall time for N = 100, 300, 1000 runs (target: 1,000 in at most 60 s);
-- ``horizon_scaling``: 100 runs at t_end = 3.75, 7.5, 15, 30 s;
+- ``horizon_scaling``: 40 runs (100 with ``large``) at t_end = 3.75, 7.5, 15, 30 s;
 - ``serial``: the first N with ``workers=1`` (in this process, BLAS limited to one thread as
   in the workers), for the pool's speed-up.
 
@@ -73,7 +73,7 @@ def hardware_scaling(k: int, t_end: float) -> dict:
             "throughput_scaling": (2 * k / max(two)) / (k / one)}
 
 
-def measure(quick: bool = False, progress: bool = False) -> dict:
+def measure(quick: bool = False, progress: bool = False, large: bool = False) -> dict:
     """Run this benchmark (shorter with ``quick``) and return its figures as a JSON-friendly dict; the keys
     name their units (``_s``, ``_us``)."""
     from pidac.sim.batch import default_workers
@@ -81,7 +81,8 @@ def measure(quick: bool = False, progress: bool = False) -> dict:
     if quick:
         ns, horizons, n_h, t_end = (4, 8), (0.5, 1.0), 4, 1.0
     else:
-        ns, horizons, n_h, t_end = (100, 300, 1000), (3.75, 7.5, 15.0, 30.0), 100, None
+        ns, horizons, t_end = (100, 300, 1000), (3.75, 7.5, 15.0, 30.0), None
+        n_h = 100 if large else 40
     out = {"scenario": SCENARIO, "workers": workers, "n_scaling": [], "horizon_scaling": []}
     for n in ns:
         wall, res = _timed(_scenarios(n), workers=workers, t_end=t_end, progress=progress)
@@ -98,7 +99,7 @@ def measure(quick: bool = False, progress: bool = False) -> dict:
     out["serial"] = {"n": n_s, "wall_s": wall, "ms_per_run": wall / n_s * 1e3}
     pool = out["n_scaling"][0]
     out["pool_speedup"] = wall / pool["wall_s"]
-    out["hardware_scaling"] = hardware_scaling(5 if quick else 40, t_end or 15.0)
+    out["hardware_scaling"] = hardware_scaling(5 if quick else (40 if large else 20), t_end or 15.0)
     big = out["n_scaling"][-1]
     out["largest"] = {"n": big["n"], "wall_s": big["wall_s"]}
     return out

@@ -10,7 +10,7 @@ error per joint on the true angles the server reported [rad] and its ratio to th
 RMS, what the OS granted, and the load average (os.getloadavg) before and after, because
 other processes share this 2-core machine and the figures depend on them.
 
-Targets (judged on the ``fifo`` run, not in quick mode): 60 s, at most 0.1 % missed deadlines,
+Targets (judged on the ``fifo`` run, not in quick mode): 20 s (60 s with ``large``), at most 0.1 % missed deadlines,
 p99 period error at most 0.2 ms, RMS within 10 % of the offline run on each joint.
 
 Run standalone: ``python -m pidac.bench.bench_rt [--quick] [--json FILE]``.
@@ -42,12 +42,13 @@ def _run(sc, seconds: float, fifo: bool) -> dict:
     return out
 
 
-def measure(quick: bool = False) -> dict:
-    """The figures of the module docstring (``quick``: 2 s runs, targets not judged)."""
+def measure(quick: bool = False, large: bool = False) -> dict:
+    """The figures of the module docstring (``quick``: 2 s runs, targets not judged; default:
+    20 s with SCHED_FIFO and 5 s without; ``large``: 60 s and 20 s)."""
     import pidac
     sc = pidac.load_scenario(SCENARIO)
-    seconds = 2.0 if quick else 60.0
-    other_s = 2.0 if quick else 20.0
+    seconds = 2.0 if quick else (60.0 if large else 20.0)
+    other_s = 2.0 if quick else (20.0 if large else 5.0)
     load0 = os.getloadavg()
     fifo = _run(sc, seconds, True)
     other = _run(sc, other_s, False)

@@ -96,13 +96,17 @@ def _simulate_many(n: int, t_end: float) -> dict:
     return {"n": len(scs), "wall_s": wall, "ms_per_run": wall / len(scs) * 1e3}
 
 
-def measure(quick: bool = False) -> dict:
-    """All the figures of the module's doc (``quick``: 0.5 s runs, N of 20 and 40, no scale run)."""
+def measure(quick: bool = False, large: bool = False) -> dict:
+    """All the figures of the module's doc (``quick``: 0.5 s runs, N of 20 and 40, no scale
+    run; default: N of 250, 500 and 1,000, no scale run; ``large``: N up to 2,000 and the
+    10,000-run scale run)."""
     from pidac.sim.batch import default_workers
     if quick:
         ns, n_dask, n_many, n_scale, t_end = (20, 40), 40, 20, None, 0.5
-    else:
+    elif large:
         ns, n_dask, n_many, n_scale, t_end = (500, 1000, 2000), 2000, 1000, 10_000, 15.0
+    else:
+        ns, n_dask, n_many, n_scale, t_end = (250, 500, 1000), 500, 500, None, 15.0
     from pidac.sim.scenario import load_scenario
     from pidac.sweep.worker import warm_up
     warm_up(load_scenario(SCENARIO))      # compile or load the loop once, outside every figure
@@ -126,7 +130,7 @@ def measure(quick: bool = False) -> dict:
             s = _timed_sweep(d, n_scale, t_end, "scale")
             s.pop("out")
             out["scale"] = {**s, "target_s": 240.0, "met": s["wall_s"] <= 240.0,
-                            "per_run_ratio_over_2000": s["ms_per_run"] / pool["ms_per_run"]}
+                            "per_run_ratio_over_pool": s["ms_per_run"] / pool["ms_per_run"]}
     for p in out["n_scaling"]:
         p.pop("out")
     out["load_end"] = _load()
