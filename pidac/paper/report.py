@@ -327,18 +327,19 @@ def _warm_up(mujoco: bool) -> None:
 
 def _analysis_sections(got: dict) -> list[str]:
     """The analysis sections in the report's order, from the pool's results (or the reason they are missing)."""
-    if "analysis-tuned" not in got:
+    if "analysis-differentiators" not in got:
         return [_no_analysis()]
-    from .studies_parts import validation_keys, validation_markdown
+    from .studies_parts import TUNED, tuned_markdown, validation_keys, validation_markdown
     val = validation_markdown({k: got[("validation", *k)] for k in validation_keys()})
-    return [val] + [got[f"analysis-{k}"] for k in ("tuned", "differentiators", "closed-loop")]
+    tuned = tuned_markdown([got[f"analysis-{k}"] for k in TUNED])
+    return [val, tuned] + [got[f"analysis-{k}"] for k in ("differentiators", "closed-loop")]
 
 
 def _parts(tmp, t_end, seeds, mujoco, analysis) -> list:
     """The report's independent parts, longest first (for :func:`pidac.paper.parallel.run_parts`)."""
     from ..paper.fault_table import fault_report
     from .parallel import Part
-    from .studies_parts import analysis_part, studies_part, validation_keys, validation_part
+    from .studies_parts import TUNED, analysis_part, studies_part, validation_keys, validation_part
     parts = []
     if mujoco and _experiment_available() is None:
         parts += [Part(n, f"run {n} (MuJoCo)", _experiment_run, (tmp, n, t_end, _quiet))
@@ -348,7 +349,8 @@ def _parts(tmp, t_end, seeds, mujoco, analysis) -> list:
         parts += [Part(("validation", *k), f"stability analysis against the simulation, {' '.join(map(str, k))}",
                        validation_part, (k, t_end, seeds)) for k in validation_keys()]
         parts += [Part(f"analysis-{k}", label, analysis_part, (k, tmp, t_end, seeds))
-                  for k, label in (("tuned", "tuned designs under the fault table"),
+                  for k, label in ((TUNED[0], f"tuned design {TUNED[0]} under the fault table"),
+                                   (TUNED[1], f"tuned design {TUNED[1]} under the fault table"),
                                    ("differentiators", "differentiators compared"),
                                    ("closed-loop", "differentiators in the closed loop"))]
     parts += [Part("faults", "fault table", fault_report, (), {"t_end": t_end}),

@@ -11,10 +11,12 @@ the M̂ study, which then costs no run.
 """
 from __future__ import annotations
 
-__all__ = ["VALIDATION_CHUNKS", "analysis_part", "studies_part", "validation_keys", "validation_markdown",
+__all__ = ["TUNED", "VALIDATION_CHUNKS", "analysis_part", "tuned_markdown", "studies_part", "validation_keys", "validation_markdown",
            "validation_part"]
 
 VALIDATION_CHUNKS = 4
+#: the tuned designs of the report's section "Tuned designs against the fault table", in order
+TUNED = ("fig7-pidac-vertical-tuned", "fig8-pidac-si-vertical-tuned")
 
 
 def studies_part(seeds: int, t_end: float | None) -> list[dict]:
@@ -24,18 +26,28 @@ def studies_part(seeds: int, t_end: float | None) -> list[dict]:
 
 
 def analysis_part(kind: str, tmp, t_end: float | None, seeds: int) -> str:
-    """One analysis section's Markdown: ``validation`` (the stability analysis against the
-    simulation), ``tuned`` (the tuned designs under the fault table), ``differentiators``
+    """One analysis section's Markdown: a name of :data:`TUNED` (that tuned design under the
+    fault table; :func:`tuned_markdown` joins them), ``differentiators``
     (compared, figures in ``tmp``) or ``closed-loop`` (the differentiators in the closed loop)."""
     from ..analysis import differentiator_section, tuned_section
     from .differentiators import closed_loop_section
-    if kind == "tuned":
-        return tuned_section(["fig7-pidac-vertical-tuned", "fig8-pidac-si-vertical-tuned"], seeds=seeds)["markdown"]
+    if kind in TUNED:        # one tuned design; tuned_markdown joins them
+        return tuned_section([kind], seeds=seeds)["markdown"]
     if kind == "differentiators":
         return differentiator_section(tmp)
     if kind == "closed-loop":
         return closed_loop_section(t_end, seeds=min(seeds, 3))["markdown"]
     raise ValueError(f"unknown analysis part {kind!r}")
+
+
+def tuned_markdown(mds: list[str]) -> str:
+    """The section of ``tuned_section(TUNED)`` from the sections of each design alone: the
+    first whole, the others without their (identical) header, which ends where the first
+    design's heading ``### `` starts."""
+    out = mds[0]
+    for md in mds[1:]:
+        out += md[md.index("\n### `"):]
+    return out
 
 
 def validation_keys() -> list[tuple]:
