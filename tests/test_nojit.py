@@ -58,7 +58,7 @@ def kernel_outputs() -> dict:
     for k in range(50):
         tau = np.array([0.2 * math.sin(0.1 * k), -0.1])
         clip_torque(tau, np.array([0.15, np.inf]))
-        rk4_advance(J, arm, 1, 1e-3, x, tau[0], tau[1], 1e-4, 20)
+        rk4_advance(J, arm, 1, 1e-3, x, tau[0], tau[1], 1e-4, 20, 0)
         traj.append(x.copy())
     out["rk4"] = np.array(traj)
 

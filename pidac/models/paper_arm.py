@@ -36,10 +36,14 @@ from ..params import check, param
 
 __all__ = [
     "ArmParams", "inertia", "bias", "regressor", "forward_dynamics", "energy",
-    "FRICTION_CODES", "gravity_torque", "PARAM_NAMES",
+    "FRICTION_CODES", "ANGLE_SUM_CODES", "gravity_torque", "PARAM_NAMES",
 ]
 
 FRICTION_CODES = {"none": 0, "tanh": 1, "sign": 2}
+#: how :func:`accel` gets cos(θ1 + θ2): ``identity`` = c1·c2 − s1·s2 from one sin/cos of θ1 and
+#: of θ2 (which the compiler pairs into one ``sincos`` call each: 2 libm calls per
+#: derivative), ``libm`` = its own cos call, as pidac 0.2 did (3 calls, the old logs bit for bit)
+ANGLE_SUM_CODES = {"identity": 0, "libm": 1}
 PARAM_NAMES = ("J1", "J2", "J3", "J4", "J5", "J6", "J7", "J8", "J9")
 _T1 = "Table 1"
 
@@ -275,16 +279,27 @@ def regressor_into(q1, q2, dq1, dq2, ddq1, ddq2, out):
 
 
 @njit(inline="always")
-def accel(J, arm, fmode, eps, q1, q2, dq1, dq2, tau1, tau2):
-    """Forward dynamics θ̈ = (M + diag(Ia))⁻¹ (τ - h): returns (θ̈1, θ̈2)."""
-    c2 = math.cos(q2)
-    s2 = math.sin(q2)
-    c12 = math.cos(q1 + q2)
+def accel(J, arm, fmode, eps, q1, q2, dq1, dq2, tau1, tau2, angle_sum=0):
+    """Forward dynamics θ̈ = (M + diag(Ia))⁻¹ (τ - h) (Eq. 4-6 with rotor inertia Ia):
+    returns (θ̈1, θ̈2) [rad/s²]. ``angle_sum`` (:data:`ANGLE_SUM_CODES`): cos(θ1 + θ2) from
+    the angle-sum identity (0, default) or from its own libm call (1, the old arithmetic); the
+    two differ by rounding only (a few ulp of cos(θ1 + θ2))."""
+    if angle_sum == 1:
+        c1 = math.cos(q1)
+        c2 = math.cos(q2)
+        s2 = math.sin(q2)
+        c12 = math.cos(q1 + q2)
+    else:
+        s1 = math.sin(q1)
+        c1 = math.cos(q1)
+        s2 = math.sin(q2)
+        c2 = math.cos(q2)
+        c12 = c1 * c2 - s1 * s2
     m11 = J[0] + J[1] + J[2] * c2 + arm[0]
     m12 = J[1] + 0.5 * J[2] * c2
     m22 = J[1] + arm[1]
     h1 = (-0.5 * J[2] * dq2 * (2.0 * dq1 + dq2) * s2 + J[3] * dq1
-          + J[4] * _fric(dq1, fmode, eps) + J[7] * math.cos(q1) + J[8] * c12)
+          + J[4] * _fric(dq1, fmode, eps) + J[7] * c1 + J[8] * c12)
     h2 = (0.5 * J[2] * dq1 * dq1 * s2 + J[5] * dq2
           + J[6] * _fric(dq2, fmode, eps) + J[8] * c12)
     r1 = tau1 - h1
@@ -413,10 +428,12 @@ def gravity_torque(J, q) -> np.ndarray:
 
 
 def forward_dynamics(J, q, dq, tau, armature=(0.0, 0.0), friction: str = "tanh",
-                     eps: float = 1e-3) -> np.ndarray:
-    """θ̈ from θ, θ̇, τ with rotor inertia ``armature`` and the chosen friction treatment."""
+                     eps: float = 1e-3, angle_sum: str = "identity") -> np.ndarray:
+    """θ̈ from θ, θ̇, τ with rotor inertia ``armature``, the chosen friction treatment and the
+    way cos(θ1 + θ2) is computed (:data:`ANGLE_SUM_CODES`)."""
     a = accel(_J(J), np.asarray(armature, dtype=float), FRICTION_CODES[friction], float(eps),
-              float(q[0]), float(q[1]), float(dq[0]), float(dq[1]), float(tau[0]), float(tau[1]))
+              float(q[0]), float(q[1]), float(dq[0]), float(dq[1]), float(tau[0]), float(tau[1]),
+              ANGLE_SUM_CODES[angle_sum])
     return np.array(a)
 
 

@@ -16,7 +16,7 @@ from typing import Literal
 import numpy as np
 
 from .._jit import njit
-from ..models.paper_arm import FRICTION_CODES, ArmParams, accel
+from ..models.paper_arm import ANGLE_SUM_CODES, FRICTION_CODES, ArmParams, accel
 
 __all__ = ["NativePlant", "rk4_advance", "clip_torque"]
 
@@ -36,21 +36,25 @@ def clip_torque(tau, lim):
 
 
 @njit
-def rk4_advance(J, arm, fmode, eps, x, tau1, tau2, h, nsub):
-    """Advance x = [θ1, θ2, θ̇1, θ̇2] in place by ``nsub`` RK4 steps of ``h`` under constant τ."""
+def rk4_advance(J, arm, fmode, eps, x, tau1, tau2, h, nsub, angle_sum=0):
+    """Advance x = [θ1, θ2, θ̇1, θ̇2] in place by ``nsub`` RK4 steps of ``h`` under constant τ.
+
+    Each of the 4 stages evaluates :func:`pidac.models.paper_arm.accel` once: sin and cos of θ1
+    and θ2 once per stage, cos(θ1 + θ2) from them (``angle_sum`` = 0, default) or from its own
+    libm call (1, pidac 0.2's arithmetic; :data:`pidac.models.paper_arm.ANGLE_SUM_CODES`)."""
     for _ in range(nsub):
         q1, q2, v1, v2 = x[0], x[1], x[2], x[3]
-        a1, a2 = accel(J, arm, fmode, eps, q1, q2, v1, v2, tau1, tau2)
+        a1, a2 = accel(J, arm, fmode, eps, q1, q2, v1, v2, tau1, tau2, angle_sum)
         k1q1, k1q2, k1v1, k1v2 = v1, v2, a1, a2
         hh = 0.5 * h
         b1, b2 = accel(J, arm, fmode, eps, q1 + hh * k1q1, q2 + hh * k1q2,
-                       v1 + hh * k1v1, v2 + hh * k1v2, tau1, tau2)
+                       v1 + hh * k1v1, v2 + hh * k1v2, tau1, tau2, angle_sum)
         k2q1, k2q2, k2v1, k2v2 = v1 + hh * k1v1, v2 + hh * k1v2, b1, b2
         c1, c2 = accel(J, arm, fmode, eps, q1 + hh * k2q1, q2 + hh * k2q2,
-                       v1 + hh * k2v1, v2 + hh * k2v2, tau1, tau2)
+                       v1 + hh * k2v1, v2 + hh * k2v2, tau1, tau2, angle_sum)
         k3q1, k3q2, k3v1, k3v2 = v1 + hh * k2v1, v2 + hh * k2v2, c1, c2
         d1, d2 = accel(J, arm, fmode, eps, q1 + h * k3q1, q2 + h * k3q2,
-                       v1 + h * k3v1, v2 + h * k3v2, tau1, tau2)
+                       v1 + h * k3v1, v2 + h * k3v2, tau1, tau2, angle_sum)
         k4q1, k4q2, k4v1, k4v2 = v1 + h * k3v1, v2 + h * k3v2, d1, d2
         s = h / 6.0
         x[0] = q1 + s * (k1q1 + 2.0 * k2q1 + 2.0 * k3q1 + k4q1)
@@ -81,7 +85,8 @@ class NativePlant(PaperArmPlant):
     """The paper's arm integrated by fixed-step RK4 under zero-order-hold torque."""
 
     def __init__(self, arm: ArmParams, *, dt: float = 2e-3, substeps: int = 20,
-                 friction: Literal["tanh", "sign", "none"] = "tanh", friction_eps: float = 1e-3):
+                 friction: Literal["tanh", "sign", "none"] = "tanh", friction_eps: float = 1e-3,
+                 angle_sum: Literal["identity", "libm"] = "identity"):
         if not (dt > 0 and np.isfinite(dt)):
             raise ValueError(f"dt must be finite and > 0, got {dt}")
         if int(substeps) < 1:
@@ -90,6 +95,9 @@ class NativePlant(PaperArmPlant):
             raise ValueError(f"unknown friction model {friction!r}; choose from {sorted(FRICTION_CODES)}")
         if not friction_eps > 0:
             raise ValueError(f"friction_eps must be > 0, got {friction_eps}")
+        if angle_sum not in ANGLE_SUM_CODES:
+            raise ValueError(f"unknown angle_sum {angle_sum!r}; choose from {sorted(ANGLE_SUM_CODES)}")
+        self.angle_sum = ANGLE_SUM_CODES[angle_sum]
         self.dt, self.substeps = float(dt), int(substeps)
         self.fmode, self.eps = FRICTION_CODES[friction], float(friction_eps)
         self.x = np.zeros(4)
@@ -125,7 +133,7 @@ class NativePlant(PaperArmPlant):
         self._tau[:] = tau
         clip_torque(self._tau, self.limit)
         rk4_advance(self.J, self.armature, self.fmode, self.eps, self.x,
-                    self._tau[0], self._tau[1], self.dt / self.substeps, self.substeps)
+                    self._tau[0], self._tau[1], self.dt / self.substeps, self.substeps, self.angle_sum)
         self.t += self.dt
         return self._tau.copy()
 

@@ -95,10 +95,11 @@ def _log(logs, r, t, q, ref, tau, sigma, flags):
 
 @njit
 def run_compiled(P, S, L, rp, rtab, fp, rnd, ev_t, ev_sigma, arm, lim, fmode, eps, dt, nsub, x,
-                 k0, k1, bound, stride, logs, mon):
+                 k0, k1, bound, stride, logs, mon, angle_sum):
     """Samples k0..k1-1 of the closed loop on the paper arm's native plant; returns
     (samples done, diverged). ev_t (n_ev,), ev_sigma (n_ev + 1, 9): the true J before the
-    first event and after each one; x = [θ, θ̇] is advanced in place; ``mon.st`` empty: no checks."""
+    first event and after each one; x = [θ, θ̇] is advanced in place; ``mon.st`` empty: no checks;
+    ``angle_sum``: the plant's cos(θ1 + θ2) (:data:`pidac.models.paper_arm.ANGLE_SUM_CODES`)."""
     n = 2
     cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp = P
     esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc, dz = S
@@ -130,7 +131,8 @@ def run_compiled(P, S, L, rp, rtab, fp, rnd, ev_t, ev_sigma, arm, lim, fmode, ep
         if k % stride == 0:
             _log(logs, k // stride, t, x, L.ref, L.tau, sigma, flags)
         bad = monitor_sample(mon, k, flags, L.ref, x, L.tau, sigma, Pc) if checks else False
-        rk4_advance(J, arm, fmode, eps, x, L.tau[0], L.tau[1], jitter_interval(k, dt, fp, rnd) / nsub, nsub)
+        rk4_advance(J, arm, fmode, eps, x, L.tau[0], L.tau[1], jitter_interval(k, dt, fp, rnd) / nsub, nsub,
+                    angle_sum)
         finite = True
         for i in range(2 * n):
             if not math.isfinite(x[i]):

@@ -57,6 +57,9 @@ class Simulation(_M):
     friction: Literal["tanh", "sign", "none", "frictionloss"] = Field(
         "tanh", description="Coulomb friction treatment in the plant ('frictionloss': MuJoCo only)")
     friction_eps: float = Field(1e-3, gt=0, le=1.0, description="ε of tanh(θ̇/ε) [rad/s]")
+    angle_sum: Literal["identity", "libm"] = Field(
+        "identity", description="native plant: cos(θ1+θ2) from the angle-sum identity with one sincos of "
+        "θ1 and of θ2 (default, faster) or its own libm call ('libm': pidac 0.2's logs bit for bit)")
     mujoco_integrator: Literal["RK4", "Euler", "implicitfast"] = "RK4"
     bound: float = Field(2 * math.pi, gt=0, description="|θ| past this [rad] counts as divergence")
     initial_angle: tuple[float, ...] = Field((0.0, 0.0), description="θ(0) per joint [rad]")

@@ -75,7 +75,8 @@ def make_plant(scenario):
             raise ScenarioError(f"{sc.name}: simulation: {e}") from None
     elif s.plant == "native":
         from ..plants.native import NativePlant
-        pl = NativePlant(arm, dt=s.dt, substeps=s.substeps, friction=s.friction, friction_eps=s.friction_eps)
+        pl = NativePlant(arm, dt=s.dt, substeps=s.substeps, friction=s.friction, friction_eps=s.friction_eps,
+                         angle_sum=s.angle_sum)
     else:
         from ..plants.mujoco import MujocoPlant
         pl = MujocoPlant(arm, dt=s.dt, substeps=s.substeps, friction=s.friction,

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from ..control.layout import W
-from ..models.paper_arm import FRICTION_CODES, ArmParams
+from ..models.paper_arm import ANGLE_SUM_CODES, FRICTION_CODES, ArmParams
 from .faults import FP_JITTER
 from .loop import new_logs, new_loop_state, run_compiled, run_python
 from .monitor import new_monitor
@@ -68,7 +68,7 @@ class Execution:
         run, ctl, s = self.run, self.run.controller, self.run.scenario.simulation
         return (ctl.params, ctl.state, self.loop, ctl._rp, ctl._rtab, run.fp, run.rnd, self.ev_t, self.ev_sigma,
                 self.arm, self.lim, FRICTION_CODES[s.friction], s.friction_eps, s.dt, s.substeps, self.x,
-                self.done, k1, s.bound, self.stride, self.logs, self.monitor)
+                self.done, k1, s.bound, self.stride, self.logs, self.monitor, ANGLE_SUM_CODES[s.angle_sum])
 
     def result(self) -> SimResult:
         """The logged samples so far as a :class:`SimResult` (stopped at divergence, if any)."""

@@ -59,13 +59,14 @@ def test_energy_non_increasing_with_friction(start):
     assert E[-1] < E[0]
 
 
-def test_plant_step_equals_textbook_rk4_on_physical_model():
+@pytest.mark.parametrize("angle_sum", ["identity", "libm"])
+def test_plant_step_equals_textbook_rk4_on_physical_model(angle_sum):
     """One ZOH sample = 20 RK4 steps of 0.1 ms under the held torque, on physics-built M, h."""
     rng = np.random.default_rng(12)
     for _ in range(5):
         d = random_physical(rng, rotor=True)
         arm = ArmParams(**d)
-        p = NativePlant(arm, friction="tanh", friction_eps=1e-3)
+        p = NativePlant(arm, friction="tanh", friction_eps=1e-3, angle_sum=angle_sum)
         x = np.concatenate([rng.uniform(-3, 3, 2), rng.uniform(-3, 3, 2)])
         p.reset(x[:2], x[2:])
         for k in range(25):
@@ -82,7 +83,8 @@ def test_plant_step_equals_textbook_rk4_on_physical_model():
         assert p.t == pytest.approx(25 * T, rel=1e-12)
 
 
-def test_rk4_order_four_against_solve_ivp():
+@pytest.mark.parametrize("angle_sum", [0, 1])
+def test_rk4_order_four_against_solve_ivp(angle_sum):
     arm = ArmParams.paper()
     J, a = arm.base_params(), np.zeros(2)
     x0 = np.array([0.3, -0.5, 2.0, -3.0])
@@ -96,12 +98,40 @@ def test_rk4_order_four_against_solve_ivp():
     errs = []
     for n in (50, 100, 200, 400):
         x = x0.copy()
-        rk4_advance(J, a, 0, 1e-3, x, tau[0], tau[1], t_end / n, n)
+        rk4_advance(J, a, 0, 1e-3, x, tau[0], tau[1], t_end / n, n, angle_sum)
         errs.append(np.max(np.abs(x - ref)))
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     print("RK4 errors", ["%.2e" % e for e in errs], "observed orders", np.round(orders, 2))
     assert np.all((orders > 3.7) & (orders < 4.3)), orders
     assert errs[-1] > 1e-10       # well above the reference's own error
+
+
+def test_angle_sum_identity_differs_from_libm_by_rounding_only():
+    """cos(θ1+θ2) = c1·c2 − s1·s2 (default) against its own libm call (the old arithmetic): the
+    accelerations agree to rounding over random states, and 'libm' is the old formula."""
+    rng = np.random.default_rng(14)
+    arm = ArmParams.paper(rotor_inertia=(5e-4, 5e-4))
+    J, a = arm.base_params(), np.asarray(arm.rotor_inertia, float)
+    worst = 0.0
+    for _ in range(2000):
+        q1, q2 = rng.uniform(-4, 4, 2)
+        v1, v2 = rng.uniform(-5, 5, 2)
+        t1, t2 = rng.uniform(-0.5, 0.5, 2)
+        new = np.array(accel(J, a, 1, 1e-3, q1, q2, v1, v2, t1, t2, 0))
+        old = np.array(accel(J, a, 1, 1e-3, q1, q2, v1, v2, t1, t2, 1))
+        # the old formula, written out (Eq. 5-6 with rotor inertia)
+        c2, s2, c12 = math.cos(q2), math.sin(q2), math.cos(q1 + q2)
+        m11, m12, m22 = J[0] + J[1] + J[2] * c2 + a[0], J[1] + 0.5 * J[2] * c2, J[1] + a[1]
+        h1 = (-0.5 * J[2] * v2 * (2 * v1 + v2) * s2 + J[3] * v1 + J[4] * math.tanh(v1 / 1e-3)
+              + J[7] * math.cos(q1) + J[8] * c12)
+        h2 = 0.5 * J[2] * v1 * v1 * s2 + J[5] * v2 + J[6] * math.tanh(v2 / 1e-3) + J[8] * c12
+        det = m11 * m22 - m12 * m12
+        twin = np.array([(m22 * (t1 - h1) - m12 * (t2 - h2)) / det, (m11 * (t2 - h2) - m12 * (t1 - h1)) / det])
+        scale = np.max(np.abs(old)) + 1.0
+        np.testing.assert_allclose(old, twin, rtol=0, atol=1e-13 * scale)
+        worst = max(worst, float(np.max(np.abs(new - old)) / scale))
+    print(f"identity vs libm, worst |Δθ̈| / (|θ̈| + 1): {worst:.1e}")
+    assert 0.0 < worst < 1e-12          # different roundings, nothing more
 
 
 def _run(arm, eps, substeps, q0, dq0, tau, n=500):
