@@ -354,7 +354,7 @@ def _parts(tmp, t_end, seeds, mujoco, analysis) -> list:
                                    ("differentiators", "differentiators compared"),
                                    ("closed-loop", "differentiators in the closed loop"))]
     parts += [Part("faults", "fault table", fault_report, (), {"t_end": t_end}),
-              *[Part(("figure", b), f"runs and figures of {b}", _figure_rows, (tmp, b, t_end, _quiet))
+              *[Part(("figure", b), f"run {b} and {b}-printed, figures", _figure_rows, (tmp, b, t_end, _quiet))
                 for b in PAPER_FIGURES],
               Part("claims", "claims 1-4, both variants", _section_claims, (seeds, t_end, _quiet)),
               Part("readings", "Eq. 1 and ESDS readings", _section_readings, (t_end, _quiet)),
