@@ -90,6 +90,8 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo experiment (Figs. 9-11)")
     rp.add_argument("--no-analysis", action="store_true",
                     help="skip the stability analysis, the tuned designs and the differentiators")
+    rp.add_argument("--workers", type=positive_int,
+                    help="processes for the report's independent parts (default: the cores available)")
 
     f = sub.add_parser("faults", help="run every fault under every controller; write DIR/faults.md")
     f.add_argument("--out", required=True, help="output folder")
@@ -104,7 +106,9 @@ def _parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="timing of the blocks, the controller step and whole runs")
     b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
-    b.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+    b.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run, about 30 s)")
+    b.add_argument("--large", action="store_true",
+                   help="also the scale figures: the 10,000-run sweep, the 60 s real-time run (minutes)")
     b.add_argument("--only", metavar="NAME", nargs="+", help="only these benchmarks (e.g. bench_rls bench_loop)")
     for mod in _EXTENSIONS:
         importlib.import_module(f".{mod}", __package__).add_parser(sub)
@@ -139,7 +143,8 @@ def _cmd_reproduce(a) -> int:
     from .sim.output import check_writable
     from .paper.report import reproduce
     check_writable(a.out)
-    path = reproduce(out=a.out, t_end=a.t_end, seeds=a.seeds, mujoco=not a.no_mujoco, analysis=not a.no_analysis)
+    path = reproduce(out=a.out, t_end=a.t_end, seeds=a.seeds, mujoco=not a.no_mujoco, analysis=not a.no_analysis,
+                     workers=a.workers)
     print(f"report: {path}")
     return 0
 
@@ -166,7 +171,7 @@ def _cmd_bench(a) -> int:
     bad = [m for m in (a.only or ()) if m not in MODULES]
     if bad:
         raise UserError(f"unknown benchmark {bad[0]!r}; choose from {', '.join(MODULES)}")
-    run_bench(json_path=a.json, quick=a.quick, only=tuple(a.only) if a.only else None)
+    run_bench(json_path=a.json, quick=a.quick, only=tuple(a.only) if a.only else None, large=a.large)
     return 0
 
 
