@@ -8,7 +8,10 @@ Run it only when a change is meant to change the logs, and say why in the commit
 from __future__ import annotations
 
 import json
+import os
 import sys
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from pathlib import Path
 
 import pidac
@@ -37,9 +40,12 @@ def record(name: str) -> dict:
 
 def main() -> int:
     env = environment()
+    names = sorted(pidac.builtin_names())
+    pool = ProcessPoolExecutor(max_workers=os.cpu_count() or 1, mp_context=get_context("spawn"))
     data = {"environment": {k: env[k] for k in ("python", "machine", "packages")}
             | {"avx512": "AVX512F" in env["cpu_features"]},
-            "scenarios": {name: record(name) for name in pidac.builtin_names()}}
+            "scenarios": dict(zip(names, pool.map(record, names)))}
+    pool.shutdown()
     OUT.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
     print(f"{len(data['scenarios'])} scenarios recorded into {OUT.name}")
     return 0
