@@ -10,15 +10,14 @@ import numpy as np
 from ..sim.metrics import rms_window
 from ..sim.output import write_run
 from ..sim.simulate import simulate
+from .fmt import mrad
 
 __all__ = ["EXPERIMENT"]
 
 EXPERIMENT = ["fig9-exp-pid", "fig10-exp-pidac", "fig11-exp-pidac-si"]
 
 
-def _mrad(v, nd=2) -> str:
-    from .report import _mrad as m
-    return m(v, nd)
+_mrad = mrad
 
 
 def _status(res) -> str:

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..models.paper_arm import ArmParams
 from ..sim.metrics import hf_rms, rms_norm, rms_window
+from .fmt import mrad
 from .html import write_report_html
 from ..sim.output import atomic_dir, to_json, write_run
 from ..sim.provenance import environment_markdown
@@ -40,11 +41,7 @@ class _Progress:
         print(f"[{time.perf_counter() - self.t0:6.1f} s] {what}", file=sys.stderr, flush=True)
 
 
-def _mrad(v, nd=2) -> str:
-    v = np.asarray(v, dtype=float)
-    if np.any(~np.isfinite(v)):
-        return "—"
-    return " / ".join(f"{x * 1e3:.{nd}f}" for x in v)
+_mrad = mrad
 
 
 def _verdict(holds) -> str:
