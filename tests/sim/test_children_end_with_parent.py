@@ -26,9 +26,10 @@ _PARENT = textwrap.dedent("""
     if sys.argv[1] == "watchdog":
         lt._prctl_pdeathsig = lambda sig: False         # as on a system without prctl
     from pidac.rt.local import LocalServer
+    from pidac.rt.server import ServerOptions
     sc = pidac.load_scenario("fig8-pidac-si-vertical")
     pidac.simulate(sc, t_end=sc.simulation.dt)        # compiled (or loaded) before the clock starts
-    srv = LocalServer(sc).start()
+    srv = LocalServer(sc, ServerOptions(idle_exit=900.0)).start()   # would outlive its parent by 15 min
     if sys.argv[2] == "dask":
         from pidac.sweep.dask_backend import DaskBackend
         from pidac.sweep.worker import Job, warm_up
@@ -75,24 +76,27 @@ def _descendants(root: int) -> set[int]:
 
 @pytest.mark.parametrize("backend", ["pool", "dask"])
 @pytest.mark.parametrize("how", ["prctl", "watchdog"])
-def test_children_end_when_parent_is_killed(how, backend):
+def test_children_end_when_parent_is_killed(how, backend, tmp_path):
     if backend == "dask":
         pytest.importorskip("distributed")
     want = 1 + 2 + (2 if backend == "dask" else 0)      # server, pool workers, Dask workers
+    err = open(tmp_path / "parent.err", "w")
     parent = subprocess.Popen([sys.executable, "-c", _PARENT, how, backend],
-                              stdout=subprocess.PIPE, text=True)
+                              stdout=subprocess.PIPE, stderr=err, text=True)
     seen: set[int] = set()
     try:
         ready, _, _ = select.select([parent.stdout], [], [], 600)   # a first compile takes minutes here
         assert ready and parent.stdout.readline().strip() == "ready"
         t0 = time.monotonic()
-        while time.monotonic() - t0 < 120:
+        while time.monotonic() - t0 < 300 and parent.poll() is None:   # slow on a loaded machine
             seen |= {p for p in _descendants(parent.pid) if _alive(p)}
             live_kids = [p for p in _descendants(parent.pid) if _alive(p)]
             if len(live_kids) >= want:
                 break
             time.sleep(0.1)
-        assert len(seen) >= want, f"expected {want} children at least, saw {sorted(seen)}"
+        assert len(seen) >= want, (f"expected {want} children at least, saw {sorted(seen)}; parent exit code "
+                                   f"{parent.poll()}; the parent's "
+                                   f"stderr: {(tmp_path / 'parent.err').read_text()[-2000:]}")
         time.sleep(0.5)                   # the pool's workers are running their first runs
         seen |= _descendants(parent.pid)
         os.kill(parent.pid, signal.SIGKILL)
@@ -103,6 +107,7 @@ def test_children_end_when_parent_is_killed(how, backend):
         left = {p: _state(p) for p in seen if _alive(p)}
         assert not left, f"children still alive {time.monotonic() - t0:.1f} s after the parent's SIGKILL: {left}"
     finally:
+        err.close()
         if parent.poll() is None:
             seen |= _descendants(parent.pid)
             parent.kill()
