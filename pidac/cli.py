@@ -81,6 +81,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--plant", choices=["native", "mujoco"], help="override the plant")
     r.add_argument("--seed", type=_seed, help="override the seed (faults, start perturbation)")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    r.add_argument("--controller-from", metavar="DIR", help="step the plant with the C controller "
+                   "exported into DIR (`pidac export c`) instead of the Python one")
 
     rp = sub.add_parser("reproduce", help="run every paper scenario and write DIR/report.md")
     rp.add_argument("--out", required=True, help="output folder")
@@ -124,7 +126,16 @@ def _cmd_run(a) -> int:
     from .sim.output import check_writable, write_run
     from .sim.simulate import simulate
     check_writable(a.out)
-    res = simulate(a.scenario, t_end=a.t_end, plant=a.plant, seed=a.seed)
+    if a.controller_from:
+        from .export.load import ExportError, load_for
+        try:
+            c = load_for(a.controller_from, a.scenario)
+            from .export.load import simulate_with
+            res = simulate_with(a.scenario, c, t_end=a.t_end, plant=a.plant, seed=a.seed)
+        except ExportError as e:
+            raise UserError(str(e)) from None
+    else:
+        res = simulate(a.scenario, t_end=a.t_end, plant=a.plant, seed=a.seed)
     write_run(res, a.out, figures=not a.no_figures)
     s = res.summary()
     state = f"DIVERGED at t = {s['t_diverged']:.3f} s" if s["diverged"] else (
@@ -172,7 +183,7 @@ def _cmd_bench(a) -> int:
 # rooms that bring their own subcommands: each module has add_parser(subparsers) and run(args)
 _EXTENSIONS = {"sweep.cli": ("sweep",), "rt.cli": ("plant-server", "control"),
                "analysis.cli": ("analyze", "tune"), "paper.robots": ("robots",),
-               "paper.compare_report": ("compare",)}
+               "paper.compare_report": ("compare",), "export.cli": ("export",)}
 
 
 def _dispatch(a) -> int:

@@ -20,7 +20,7 @@ import numpy as np
 from ..flags import Flag
 from .writer import ExportError
 
-__all__ = ["CController", "load", "build_shared", "find_compiler", "STRICT_FLAGS", "simulate_with"]
+__all__ = ["CController", "load", "load_for", "build_shared", "find_compiler", "STRICT_FLAGS", "simulate_with"]
 
 #: the warnings the exported C is held to (it must compile clean with them)
 STRICT_FLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror")
@@ -44,7 +44,7 @@ def _meta(path: Path) -> dict:
         raise ExportError(f"{f}: unreadable ({e})") from None
 
 
-def build_shared(path, *, cc: str | None = None, extra=(), opt: str = "-O2") -> Path:
+def build_shared(path, *, cc: str | None = None, extra=(), opt: str = "-O3") -> Path:
     """Compile DIR/{name}.c into a shared library (strict warnings, no fused multiply-add);
     returns its path (in a cache folder named by the source's hash, under the system's temp)."""
     path = Path(path)
@@ -74,7 +74,7 @@ def build_shared(path, *, cc: str | None = None, extra=(), opt: str = "-O2") -> 
 class CController:
     """The exported C step behind the Controller interface (see the module docstring)."""
 
-    def __init__(self, path, *, cc: str | None = None, extra=(), opt: str = "-O2"):
+    def __init__(self, path, *, cc: str | None = None, extra=(), opt: str = "-O3"):
         try:
             import cffi
         except ImportError:
@@ -162,7 +162,7 @@ class CController:
         return self._flags
 
 
-def load(path, *, cc: str | None = None, extra=(), opt: str = "-O2") -> CController:
+def load(path, *, cc: str | None = None, extra=(), opt: str = "-O3") -> CController:
     """Build (cached by the source's hash) and load the exported controller in folder ``path``.
 
     ``extra``: more compiler flags (e.g. sanitizers); ``cc``: the compiler (default $CC, cc, gcc,
@@ -190,14 +190,33 @@ class _SimAdapter:
         return f
 
 
-def simulate_with(scenario, controller, *, t_end: float | None = None, seed: int | None = None):
+def load_for(path, scenario, **kw) -> CController:
+    """:func:`load`, checked to be the export of ``scenario``'s controller (the same packed
+    parameters and reference); :class:`ExportError` otherwise."""
+    from ..sim.setup import controller_from_scenario, resolve
+    from .writer import params_fingerprint
+    path = Path(path)
+    meta = _meta(path)
+    sc = resolve(scenario)
+    try:
+        fp = params_fingerprint(controller_from_scenario(sc))
+    except ValueError as e:
+        raise ExportError(str(e)) from None
+    if meta.get("params_sha1") != fp:
+        raise ExportError(f"{path} holds the controller of scenario '{meta.get('scenario')}', not of "
+                          f"'{sc.name}' (its parameters differ): export this scenario first")
+    return load(path, **kw)
+
+
+def simulate_with(scenario, controller, *, t_end: float | None = None, seed: int | None = None,
+                  plant: str | None = None):
     """A closed-loop run of ``scenario`` (:func:`pidac.simulate`'s Python loop) with
     ``controller`` (e.g. a :class:`CController`) stepping instead of the scenario's own; returns
     the :class:`~pidac.sim.result.SimResult`. The controller must be of this scenario's arm."""
     from ..sim.setup import setup_run
     from ..sim.simulate import Execution, resolve
     sc = resolve(scenario)
-    over = {k: v for k, v in (("t_end", t_end), ("seed", seed)) if v is not None}
+    over = {k: v for k, v in (("t_end", t_end), ("seed", seed), ("plant", plant)) if v is not None}
     if over:
         sc = sc.with_(simulation=over)
     run = setup_run(sc)
