@@ -210,6 +210,11 @@ def export_c(scenario, *, out, real: str = "double", name: str = "pidac_ctl") ->
         raise ExportError(f"--name must be a C identifier of at most 40 characters, got {name!r}")
     sc = resolve(scenario)
     check_exportable(sc)
+    ident = sc.controller.identification
+    if real == "float" and ident.enabled and ident.signals == "svf":
+        # measured on fig8-pidac-si-improved: σ̂ 1 % off the double build after 1 s, 100 % after 2 s
+        raise ExportError("controller.identification.signals = 'svf' in a float build: the RLS on the "
+                          "filtered signals loses its estimate in single precision; export with --real double")
     ctl = controller_from_scenario(sc)
     config, dims = _config_block(ctl, real)
     model = (_TEMPLATES / "paper_arm.c.in").read_text()
