@@ -29,9 +29,11 @@ def build_driver(path, out_exe, *, extra=(), opt: str = "-O3", cc: str | None = 
         raise ExportError("no C compiler found (set CC, or install gcc or clang)")
     drv = Path(out_exe).with_suffix(".drive.c")
     drv.write_text(_render((_TEMPLATES / "drive.c.in").read_text(), name, {}))
-    obj = Path(out_exe).with_suffix(".lib.o")
-    steps = [[cc, *STRICT_FLAGS, opt, "-ffp-contract=off", *extra, "-c", str(path / f"{name}.c"), "-o", str(obj)],
-             [cc, "-std=c99", opt, *extra, "-I", str(path), str(drv), str(obj), "-o", str(out_exe), "-lm"]]
+    srcs = meta.get("sources", [f"{name}.c"])
+    objs = [Path(out_exe).with_suffix(f".{k}.o") for k in range(len(srcs))]
+    steps = [[cc, *STRICT_FLAGS, opt, "-ffp-contract=off", *extra, "-I", str(path), "-c", str(path / f), "-o", str(o)]
+             for f, o in zip(srcs, objs)]
+    steps.append([cc, "-std=c99", opt, *extra, "-I", str(path), str(drv), *map(str, objs), "-o", str(out_exe), "-lm"])
     for cmd in steps:
         r = subprocess.run(cmd, capture_output=True, text=True)
         if r.returncode != 0:

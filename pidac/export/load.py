@@ -49,24 +49,25 @@ def build_shared(path, *, cc: str | None = None, extra=(), opt: str = "-O3") -> 
     returns its path (in a cache folder named by the source's hash, under the system's temp)."""
     path = Path(path)
     meta = _meta(path)
-    src = path / f"{meta['name']}.c"
+    srcs = [path / f for f in meta.get("sources", [f"{meta['name']}.c"])]
     cc = cc or find_compiler()
     if cc is None:
         raise ExportError("no C compiler found (set CC, or install gcc or clang)")
-    flags = [*STRICT_FLAGS, opt, "-ffp-contract=off", "-fPIC", "-shared", *extra]
+    flags = [*STRICT_FLAGS, opt, "-ffp-contract=off", "-fPIC", "-shared", "-Wl,-Bsymbolic", *extra]
     h = hashlib.sha1("\0".join([cc, *flags]).encode())
-    h.update(src.read_bytes())
-    h.update((path / f"{meta['name']}.h").read_bytes())
+    for f in sorted(path.glob("*.[ch]")):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
     out_dir = Path(tempfile.gettempdir()) / f"pidac-export-{os.getuid()}"
     out_dir.mkdir(exist_ok=True)
     so = out_dir / f"{meta['name']}-{h.hexdigest()[:16]}.so"
     if not so.is_file():
         tmp = so.with_suffix(f".{os.getpid()}.tmp")
-        r = subprocess.run([cc, *flags, "-I", str(path), str(src), "-o", str(tmp), "-lm"],
+        r = subprocess.run([cc, *flags, "-I", str(path), *map(str, srcs), "-o", str(tmp), "-lm"],
                            capture_output=True, text=True)
         if r.returncode != 0:
             first = (r.stderr.strip().splitlines() or ["(no output)"])[0]
-            raise ExportError(f"the C compiler failed on {src}: {first}")
+            raise ExportError(f"the C compiler failed on {path}: {first}")
         os.replace(tmp, so)
     return so
 
@@ -97,7 +98,8 @@ class CController:
             void {nm}_reference({r} t, {r} *qd, {r} *dqd, {r} *ddqd);
             void {nm}_sigma(const void *s, {r} *out);
         """)
-        self._ffi, self._lib = ffi, ffi.dlopen(str(self.so))
+        # local binding: two exports loaded in one process have the same symbol names
+        self._ffi, self._lib = ffi, ffi.dlopen(str(self.so), ffi.RTLD_NOW | ffi.RTLD_LOCAL)
         lib = self._lib
         self._step = getattr(lib, f"{nm}_step")
         self._step_ref = getattr(lib, f"{nm}_step_ref")

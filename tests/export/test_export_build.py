@@ -3,6 +3,7 @@ allocated (nm), one run under AddressSanitizer and UndefinedBehaviorSanitizer, t
 within its stated tolerance, the state size, and the one-line errors of what cannot be exported."""
 from __future__ import annotations
 
+import importlib.util
 import shutil
 import subprocess
 from pathlib import Path
@@ -21,17 +22,29 @@ COMPILERS = [c for c in ("gcc", "clang") if shutil.which(c)]
 _MATH = {"sin", "cos", "sqrt", "floor", "sinf", "cosf", "sqrtf", "floorf", "fabs", "fabsf", "sincos", "sincosf"}
 
 
-def _compile(cc, src_dir: Path, name="pidac_ctl", obj=None, extra=()):
-    obj = obj or src_dir / f"{name}.{Path(cc).name}.o"
-    r = subprocess.run([cc, *STRICT_FLAGS, "-O2", *extra, "-c", str(src_dir / f"{name}.c"), "-o", str(obj)],
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    return obj
+def _compile(cc, src_dir: Path, name="pidac_ctl", extra=()):
+    """Every source of the export in src_dir compiled with the strict flags; the objects."""
+    objs = []
+    for src in sorted(src_dir.glob(f"{name}*.c")):
+        obj = src.with_suffix(f".{Path(cc).name}.o")
+        r = subprocess.run([cc, *STRICT_FLAGS, "-O2", *extra, "-I", str(src_dir), "-c", str(src), "-o", str(obj)],
+                           capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        objs.append(obj)
+    return objs
+
+
+def _urdf(name):
+    return getattr(load_scenario(name).arm, "robot", None) is not None
 
 
 def _exportable():
+    """The built-in scenarios the export covers (of the URDF arms' only panda-pidac-si, whose
+    model generation takes seconds), exported."""
     out = []
     for name in builtin_names():
+        if _urdf(name) and name != "panda-pidac-si":
+            continue
         try:
             export_c(name, out=_TMP / "all" / name)
             out.append(name)
@@ -56,23 +69,30 @@ def test_every_exportable_scenario_compiles_with_strict_warnings(cc):
 
 
 @pytest.mark.skipif(NO_CC or shutil.which("nm") is None, reason="needs a C compiler and nm")
-def test_object_has_no_heap_no_io_no_mutable_globals():
-    """nm on the object: undefined symbols are libm's only; no data or bss symbols (no mutable
+@pytest.mark.parametrize("scenario", ["fig8-pidac-si-improved", "panda-pidac-si"])
+def test_object_has_no_heap_no_io_no_mutable_globals(scenario):
+    """nm on the objects: undefined symbols are libm's only; no data or bss symbols (no mutable
     globals); no malloc, free or printf in the source either."""
-    d = _TMP / "nm"
-    export_c("fig8-pidac-si-improved", out=d)
-    obj = _compile(find_compiler(), d)
-    lines = subprocess.run(["nm", str(obj)], capture_output=True, text=True, check=True).stdout.splitlines()
-    undefined = {ln.split()[-1] for ln in lines if ln.split()[0] == "U"}
-    assert undefined <= _MATH, undefined
+    if _urdf(scenario) and importlib.util.find_spec("casadi") is None:
+        pytest.skip("a URDF arm's model code needs CasADi (pip install 'pidac[codegen]')")
+    d = _TMP / "nm" / scenario
+    export_c(scenario, out=d)
+    lines = []
+    for obj in _compile(find_compiler(), d):
+        lines += subprocess.run(["nm", str(obj)], capture_output=True, text=True, check=True).stdout.splitlines()
+    defined = {ln.split()[-1] for ln in lines if len(ln.split()) == 3}
+    undefined = {ln.split()[-1] for ln in lines if ln.split()[0] == "U"} - defined
+    # memset/memcpy: what the compiler may call to zero or copy a buffer (C requires them even
+    # freestanding); the model code's zero-initialized work arrays do
+    assert undefined <= _MATH | {"memset", "memcpy"}, undefined
     kinds = {ln.split()[-2] for ln in lines if len(ln.split()) == 3}
     assert not kinds & set("DdBbCGgSs"), [ln for ln in lines if len(ln.split()) == 3 and ln.split()[-2] in "DdBbCGgSs"]
     assert {"T"} <= kinds                                    # the functions are there
-    src = (d / "pidac_ctl.c").read_text() + (d / "pidac_ctl.h").read_text()
+    src = "".join(f.read_text() for f in sorted(d.glob("*.[ch]")))
     for word in ("malloc", "free(", "printf", "#include <stdio", "#include <stdlib"):
         assert word not in src
     includes = {ln.split()[1] for ln in src.splitlines() if ln.startswith("#include")}
-    assert includes == {"<math.h>", "<stdint.h>", "<stddef.h>", '"pidac_ctl.h"'}
+    assert includes <= {"<math.h>", "<stdint.h>", "<stddef.h>", '"pidac_ctl.h"', '"pidac_ctl_model.h"'}
 
 
 def _asan_works(cc, d):
@@ -143,8 +163,7 @@ def test_paper_arm_pidac_si_state_fits_4_kib():
 
 
 @pytest.mark.parametrize("scenario, option", [
-    ("compare-ctc-nominal", "controller.kind"), ("pidac-oracle", "controller.mass_matrix"),
-    ("panda-pidac-si", "arm")])
+    ("compare-ctc-nominal", "controller.kind"), ("pidac-oracle", "controller.mass_matrix")])
 def test_a_scenario_that_cannot_be_exported_is_one_line_naming_the_option(scenario, option, tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["export", "c", scenario, "--out", str(out)]) == 2
@@ -171,3 +190,12 @@ def test_cli_writes_the_files(tmp_path, capsys):
     assert {"arm.h", "arm.c", "Makefile", "CMakeLists.txt", "README.md", "export.json"} <= {
         p.name for p in tmp_path.iterdir()}
     assert "arm_step(arm_state *s" in (tmp_path / "arm.h").read_text()
+
+
+def test_urdf_options_the_export_does_not_cover_are_named(tmp_path):
+    sc = load_scenario("panda-pidac-si")
+    for change, option in (({"mass_matrix": "estimate"}, "controller.mass_matrix = 'estimate' on a URDF arm"),
+                           ({"identification": {"projection": True}}, "identification.projection on a URDF arm")):
+        with pytest.raises(ExportError, match=option):
+            export_c(sc.with_(controller=change), out=tmp_path / "x")
+    assert not (tmp_path / "x").exists()
