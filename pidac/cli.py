@@ -127,10 +127,10 @@ def _cmd_run(a) -> int:
     from .sim.simulate import simulate
     check_writable(a.out)
     if a.controller_from:
-        from .export.load import ExportError, load_for
+        from .export.loader import ExportError, load_for
         try:
             c = load_for(a.controller_from, a.scenario)
-            from .export.load import simulate_with
+            from .export.loader import simulate_with
             res = simulate_with(a.scenario, c, t_end=a.t_end, plant=a.plant, seed=a.seed)
         except ExportError as e:
             raise UserError(str(e)) from None

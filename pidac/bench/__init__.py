@@ -9,6 +9,7 @@ The measurements are the modules ``pidac.bench.bench_*`` (each runnable on its o
 - ``bench_alloc``:      allocations per sample inside the loop (counted)
 - ``bench_many``:       ``simulate_many`` over N runs and over the horizon
 - ``bench_compile``:    ``pidac run`` with an empty numba cache, then from the cache
+- ``bench_export``:     the exported C step (``pidac export c``) of the paper arm and the Panda
 
 Every comparison is measured side by side in one run (interleaved repetitions) and reported
 as a ratio; the figures are medians after a warm-up. ``quick=True`` is a smoke run for CI:
@@ -28,12 +29,13 @@ from ..sim.output import check_json_path, write_json_atomic
 __all__ = ["run_bench", "format_table"]
 
 MODULES = ("bench_rls", "bench_controller", "bench_loop", "bench_alloc", "bench_many", "bench_compile",
-           "bench_analysis", "bench_urdf", "bench_robots", "bench_sweep", "bench_rt")
+           "bench_analysis", "bench_urdf", "bench_robots", "bench_sweep", "bench_rt", "bench_export")
 
 #: benchmarks of the extras: (extra, distributions it installs); skipped, and said so, without them
 NEEDS = {"bench_urdf": ("urdf", ("pin", "example-robot-data")),
          "bench_robots": ("urdf", ("pin", "example-robot-data")),
-         "bench_sweep": ("sweep", ("dask", "pyarrow"))}
+         "bench_sweep": ("sweep", ("dask", "pyarrow")),
+         "bench_export": ("codegen", ("cffi",))}
 
 
 def _missing(name: str) -> str | None:
@@ -213,6 +215,19 @@ def _rows_rooms(r: dict, quick: bool) -> list[dict]:
             rows.append(_row(f"sweep, {d['n']} runs, Dask LocalCluster/pool", d["ratio_dask_over_pool"], "x",
                              "<= 1.3x, rows identical", judge(d["ratio_dask_over_pool"] <= 1.3 and d["identical_rows"]),
                              None, f"identical rows: {d['identical_rows']}"))
+    if "bench_export" in r:
+        for key, lab in (("paper", "paper arm"), ("panda", "Panda")):
+            b = r["bench_export"].get(key)
+            if not b:
+                continue
+            rows += [
+                _row(f"exported C step, {lab} PID-DAC+SI", b["c_step_us"], "µs", f"<= {b['target_us']:g} µs",
+                     judge(b["c_step_us"] <= b["target_us"]), None,
+                     f"Controller.step/C {b['ratio_python_over_c']:.0f}x; via cffi {b['cffi_step_us']:.2f} µs"),
+                _row(f"  its state, code ({lab})", b["state_bytes"], " B", "<= 4096 B" if key == "paper" else None,
+                     judge(b["state_bytes"] <= 4096) if key == "paper" else None, None,
+                     f"code {b['code_bytes']} B (size: text+data+bss)"),
+            ]
     if "bench_rt" in r and r["bench_rt"].get("fifo"):
         f = r["bench_rt"]["fifo"]
         rows += [

@@ -12,6 +12,6 @@ __all__ = ["ExportError", "ExportResult", "check_exportable", "export_c", "load"
 
 
 def load(path, **kw):
-    """The exported C controller in folder ``path`` built and loaded (:func:`pidac.export.load.load`)."""
-    from .load import load as _load
+    """The exported C controller in folder ``path`` built and loaded (:func:`pidac.export.loader.load`)."""
+    from .loader import load as _load
     return _load(path, **kw)

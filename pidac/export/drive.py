@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .load import STRICT_FLAGS, _meta, find_compiler
+from .loader import STRICT_FLAGS, _meta, find_compiler
 from .writer import ExportError, _TEMPLATES, _render
 
 __all__ = ["build_driver", "replay", "bench"]

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from pidac.export import export_c, load
-from pidac.export.load import find_compiler
+from pidac.export.loader import find_compiler
 
 NO_CC = find_compiler() is None
 NO_CFFI = importlib.util.find_spec("cffi") is None

@@ -15,7 +15,7 @@ from export_helpers import NO_CC, _TMP, assert_rel, exported, needs_c, record
 from pidac.cli import main
 from pidac.export import ExportError, export_c
 from pidac.export.drive import build_driver, replay
-from pidac.export.load import STRICT_FLAGS, find_compiler
+from pidac.export.loader import STRICT_FLAGS, find_compiler
 from pidac.sim.scenario import builtin_names, load_scenario
 
 COMPILERS = [c for c in ("gcc", "clang") if shutil.which(c)]

@@ -12,7 +12,7 @@ import pytest
 
 import pidac
 from export_helpers import assert_rel, exported, needs_c, record
-from pidac.export.load import simulate_with
+from pidac.export.loader import simulate_with
 from pidac.sim.scenario import load_scenario
 
 pytestmark = needs_c

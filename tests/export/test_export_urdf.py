@@ -18,7 +18,7 @@ import pytest
 
 import pidac
 from export_helpers import exported, needs_c, record
-from pidac.export.load import simulate_with
+from pidac.export.loader import simulate_with
 
 pytestmark = [needs_c, pytest.mark.skipif(
     importlib.util.find_spec("pinocchio") is None or importlib.util.find_spec("casadi") is None,
