@@ -104,6 +104,8 @@ def add_parser(sub) -> None:
     c.add_argument("--connect-timeout", type=_num("--connect-timeout", 0, 600, lo_open=True),
                    default=10.0, metavar="S")
     c.add_argument("--no-figure", action="store_true", help="skip jitter.png")
+    c.add_argument("--controller-from", metavar="DIR", help="run the C controller exported into DIR "
+                   "(`pidac export c`) instead of the Python one")
     _timing_options(c)
 
 
@@ -161,8 +163,15 @@ def _control(a) -> int:
                          lead_ns=int(a.lead * 1e3)),
         policy=SafeStopPolicy(on_timeout=a.on_timeout, on_loss=a.on_loss, on_fault=a.on_fault,
                               loss_limit=a.loss_limit / 100))
+    ctl = None
+    if a.controller_from:
+        from ..export.loader import ExportError, load_for
+        try:
+            ctl = load_for(a.controller_from, a.scenario)
+        except ExportError as e:
+            raise _user_error(str(e)) from None
     try:
-        r = run_control(a.scenario, a.connect[0], a.connect[1], a.out, opts)
+        r = run_control(a.scenario, a.connect[0], a.connect[1], a.out, opts, controller=ctl)
     except NoServer as e:
         raise _user_error(str(e)) from None
     except OSError as e:

@@ -62,8 +62,11 @@ def _controller(sc):
 
 
 def run_control(scenario, host: str, port: int, out=None,
-                options: ClientOptions = ClientOptions()) -> ControlRun:
-    """Run the scenario's controller against the plant server at host:port (module docstring)."""
+                options: ClientOptions = ClientOptions(), controller=None) -> ControlRun:
+    """Run the scenario's controller against the plant server at host:port (module docstring).
+
+    ``controller``: another object with the Controller interface (``step(q, t)``, ``reset()``,
+    ``flags``, ``n``) to run instead, e.g. the exported C (:func:`pidac.export.load`)."""
     from ..sim.output import check_writable
     sc = load_scenario_any(scenario)
     if out is not None:
@@ -73,7 +76,9 @@ def run_control(scenario, host: str, port: int, out=None,
     if not (math.isfinite(seconds) and seconds > 0):
         raise ValueError(f"seconds must be finite and > 0, got {seconds}")
     samples = max(1, round(seconds / T))
-    ctl = _controller(sc)
+    ctl = _controller(sc) if controller is None else controller
+    if controller is not None:
+        ctl.reset()
     drv = UdpDriver(host, port, ctl.n, capacity=2 * samples + 1000)
     load = [os.getloadavg()]
     try:
