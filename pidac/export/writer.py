@@ -243,8 +243,10 @@ def export_c(scenario, *, out, real: str = "double", name: str = "pidac_ctl") ->
     subs = dict(SCENARIO=sc.name, VERSION=__version__, DT=_lit(ctl.dt), CONFIG=config, MODEL=model,
                 REAL_TYPEDEF=f"typedef {real} PFX_real;", REAL_MATH=_REAL_MATH[real], REAL=real,
                 SOURCES=" ".join(sources), **dims)
+    subs.update(_memory(ctl, dims, real, model_files))
     files = {f"{name}.h": _render((_TEMPLATES / "controller.h.in").read_text(), name, subs),
              f"{name}.c": _render((_TEMPLATES / "controller.c.in").read_text(), name, subs), **model_files}
+    subs["CODE_SIZE"] = _code_size(files, sources)
     for tmpl, fname in (("Makefile.in", "Makefile"), ("CMakeLists.txt.in", "CMakeLists.txt"),
                         ("README.md.in", "README.md")):
         files[fname] = _render((_TEMPLATES / tmpl).read_text(), name, subs)
@@ -266,6 +268,46 @@ def export_c(scenario, *, out, real: str = "double", name: str = "pidac_ctl") ->
         shutil.rmtree(tmp, ignore_errors=True)
     return ExportResult(out=out, name=name, real=real, files=tuple(files), n=dims["N"], p=dims["P"],
                         scenario=sc.name)
+
+
+def _memory(ctl, dims: dict, real: str, model_files: dict) -> dict:
+    """The state's size (the fields of PFX_state in controller.h.in, counted) and the stack."""
+    n, p, nsv, wide = dims["N"], dims["P"], dims["NSV"], dims["RLS_WIDE"]
+    reals = (26 * n + 7 + 2 * n * n + 2 * p + p * p + 2 * p * n + (p if wide else 0) + 4 * nsv
+             + 3 * n * p)
+    size = 8 if real == "double" else 4
+    nbytes = -(-(reals * size + 4) // size) * size          # the uint32_t, padded to the alignment
+    stack = max(6 * n, 3 * n + n * p if model_files else 6 * n)
+    model = ""
+    if model_files:
+        model = (f", plus a model call's copy of its {n}×{p} output and CasADi's work array "
+                 "(`sz_w` values, see `PFX_model.c`)")
+    return {"STATE_BYTES": nbytes, "STATE_REALS": reals, "STACK_REALS": stack, "STACK_MODEL": model,
+            "RATE": f"{1.0 / ctl.dt:g}"}
+
+
+def _code_size(files: dict, sources) -> str:
+    """``size`` of the objects (text + data + bss), compiled here with -O3 when a compiler is found."""
+    import subprocess
+    from .loader import find_compiler
+    cc = find_compiler()
+    if cc is None or shutil.which("size") is None:
+        return "not measured at export (no C compiler or `size` found): run `size` on the objects."
+    with tempfile.TemporaryDirectory() as d:
+        for fname, text in files.items():
+            (Path(d) / fname).write_text(text)
+        total, parts = 0, []
+        for src in sources:
+            obj = Path(d) / (Path(src).stem + ".o")
+            r = subprocess.run([cc, "-std=c99", "-O3", "-ffp-contract=off", "-I", d, "-c", str(Path(d) / src),
+                                "-o", str(obj)], capture_output=True, text=True)
+            out = subprocess.run(["size", str(obj)], capture_output=True, text=True)
+            if r.returncode != 0 or out.returncode != 0:
+                return "not measured at export (the compiler failed): run `size` on the objects."
+            text, data, bss, dec = (int(x) for x in out.stdout.splitlines()[1].split()[:4])
+            total += dec
+            parts.append(f"{src}: text {text}, data {data}, bss {bss}")
+    return f"{total} bytes (`size` of the objects, {os.path.basename(cc)} -O3 at export; {'; '.join(parts)})."
 
 
 class _Subset:

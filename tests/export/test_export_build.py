@@ -156,10 +156,12 @@ def test_float_build_within_stated_tolerance_of_double(name):
 
 
 @needs_c
-def test_paper_arm_pidac_si_state_fits_4_kib():
-    for name in ("fig8-pidac-si-vertical", "fig8-pidac-si-improved"):
-        _, c = exported(name)
+def test_paper_arm_pidac_si_state_fits_4_kib_and_the_readme_says_its_size():
+    for name, real in (("fig8-pidac-si-vertical", "double"), ("fig8-pidac-si-improved", "double"),
+                       ("fig7-pidac-vertical", "float")):
+        folder, c = exported(name, real=real)
         assert c.state_size <= 4096, (name, c.state_size)
+        assert f"= {c.state_size} bytes" in (folder / "README.md").read_text()
 
 
 @pytest.mark.parametrize("scenario, option", [

@@ -63,6 +63,7 @@ def test_panda_pidac_si_lockstep_until_the_identifier_amplifies_rounding():
     K = 200                                              # t < 0.4 s: warm-up 0.3 s, then 50 updates
     tau, flags = _replay(c, r, K)
     assert _norm_rel(tau, r["tau"][:K]).max() <= 1e-12
+    assert f"= {c.state_size} bytes" in (folder / "README.md").read_text()
     sig = c.sigma
     assert np.linalg.norm(sig - r["sigma"][K - 1]) <= 1e-12 * np.linalg.norm(r["sigma"][K - 1])
     assert not np.array_equal(sig, r["sigma"][0])       # it did identify
