@@ -1,6 +1,7 @@
 """``export_c``: a scenario's controller as a self-contained C99 library (PREFIX.h, PREFIX.c, ...).
 
-The C is the template ``c/controller.c.in`` (one C function per block, ported from the kernels
+The C is the template ``c/controller.c.in`` with the blocks' parts ``c/sense.c.in``,
+``c/identify.c.in``, ``c/act.c.in`` (one C function per block, ported from the kernels
 of :mod:`pidac.control.phases`, :mod:`pidac.control.paper_step` and :mod:`pidac.blocks` with
 the same arithmetic in the same order) plus the arm's model (``c/paper_arm.c.in`` for the
 paper's arm), with the scenario's numbers written in as constants. Every number comes from the
@@ -32,6 +33,8 @@ __all__ = ["ExportError", "ExportResult", "export_c", "check_exportable", "REALS
 
 REALS = ("double", "float")
 _TEMPLATES = Path(__file__).parent / "c"
+#: the blocks' C, in the order they go into PREFIX.c (after the options and the model)
+_BLOCKS = ("sense.c.in", "identify.c.in", "act.c.in")
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,39}\Z")
 
 
@@ -240,7 +243,8 @@ def export_c(scenario, *, out, real: str = "double", name: str = "pidac_ctl") ->
         model = (_TEMPLATES / "urdf_model.c.in").read_text()
         model_files = model_code(ctl, f"{name}_model", real)
     sources = [f"{name}.c", *[f for f in model_files if f.endswith(".c")]]
-    subs = dict(SCENARIO=sc.name, VERSION=__version__, DT=_lit(ctl.dt), CONFIG=config, MODEL=model,
+    blocks = "\n".join((_TEMPLATES / f).read_text() for f in _BLOCKS)
+    subs = dict(SCENARIO=sc.name, VERSION=__version__, DT=_lit(ctl.dt), CONFIG=config, MODEL=model, BLOCKS=blocks,
                 REAL_TYPEDEF=f"typedef {real} PFX_real;", REAL_MATH=_REAL_MATH[real], REAL=real,
                 SOURCES=" ".join(sources), **dims)
     subs.update(_memory(ctl, dims, real, model_files))
