@@ -24,16 +24,16 @@ PAPER = {                        # the paper's figures (Section 5, claims 5-6)
 }
 
 
-def interleaved(cands: dict, reps: int) -> dict:
+def interleaved(cands: dict, reps: int, clock=time.perf_counter) -> dict:
     """Time each candidate ``(fn, calls)`` once per repetition, interleaved; ``fn()`` makes
     ``calls`` calls of the operation itself (a plain ``for`` loop, ~20 ns of harness per call).
 
-    Returns {name: {"median", "p10", "p90", "min"}} in seconds per operation.
+    Returns {name: {"median", "p10", "p90", "min"}} in seconds per operation. ``clock``: wall time
+    (default) or, e.g., ``time.thread_time`` (CPU time of this thread only).
     """
     for f, _ in cands.values():    # warm-up
         f()
     per = {k: [] for k in cands}
-    clock = time.perf_counter
     for _ in range(reps):
         for k, (f, calls) in cands.items():
             t0 = clock()

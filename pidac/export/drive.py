@@ -58,12 +58,13 @@ def replay(exe, t, q, n: int, p: int, *, env=None, timeout: float = 120.0):
     return a[:, :n], a[:, n:n + p], a[:, n + p].astype(np.int64)
 
 
-def bench(exe, t, q, calls: int = 100_000, timeout: float = 120.0) -> dict:
-    """The driver's timing of ``calls`` steps over the angles: median, p10, p90 per call [s]."""
+def bench(exe, t, q, calls: int = 100_000, k0: int = 0, timeout: float = 120.0) -> dict:
+    """The driver's timing of ``calls`` steps over the angles from sample k0 on (cycled, each
+    cycle from the state after samples 0..k0-1): median, p10, p90 per call [s]."""
     with tempfile.TemporaryDirectory() as d:
         fin = Path(d) / "in.bin"
         _records(t, q).tofile(fin)
-        r = subprocess.run([str(exe), "bench", str(fin), str(int(calls))], capture_output=True, text=True,
+        r = subprocess.run([str(exe), "bench", str(fin), str(int(calls)), str(int(k0))], capture_output=True, text=True,
                            timeout=timeout)
         if r.returncode != 0:
             raise ExportError(f"the driver failed ({r.returncode}): {r.stderr.strip()[:500]}")
