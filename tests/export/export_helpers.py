@@ -22,12 +22,14 @@ _CACHE: dict = {}
 
 
 def exported(sc, real="double", name="pidac_ctl"):
-    """(folder, loaded CController) of scenario ``sc`` (a name or a Scenario), cached per run."""
+    """(folder, loaded CController) of scenario ``sc`` (a name or a Scenario), built once per
+    test process; the controller is reset each time it is handed out."""
     key = (sc if isinstance(sc, str) else sc.model_dump_json(), real, name)
     if key not in _CACHE:
         d = _TMP / f"x{len(_CACHE)}"
         export_c(sc, out=d, real=real, name=name)
         _CACHE[key] = (d, load(d))
+    _CACHE[key][1].reset()
     return _CACHE[key]
 
 
