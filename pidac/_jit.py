@@ -33,7 +33,7 @@ JIT_DISABLED = bool(numba.config.DISABLE_JIT)
 
 
 #: the parts of pidac that hold compiled kernels (an edit elsewhere needs no recompile)
-KERNEL_PACKAGES = ("models", "blocks", "control", "plants", "sim")
+KERNEL_PACKAGES = ("models", "blocks", "control", "plants", "sim", "codegen")
 
 
 def _source_hash() -> str:

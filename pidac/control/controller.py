@@ -5,10 +5,13 @@
 ``step(q_measured, t) -> τ`` runs one sample with the reference inside, ``flags`` tells what
 that sample saw (:class:`~pidac.control.flags.Flag`), ``reset()`` starts again.
 
-On the paper's arm the whole sample is one compiled kernel (:mod:`pidac.control.paper_step`):
-``step`` does not allocate with ``out=``. On any other model the model steps (Λ, M̂, ĝ) are the
-model's own methods called from Python between the compiled phases. Both paths are the same
-composition; the tests check they agree bit for bit on the paper's arm.
+On the paper's arm the whole sample is one compiled kernel (:mod:`pidac.control.paper_step`);
+on a URDF arm too, with the model steps calling the arm's generated C code
+(:mod:`pidac.control.model_step`, :mod:`pidac.codegen`): ``step`` does not allocate with
+``out=``. Otherwise (``compiled=False``, no C compiler or no ``codegen`` extra, a model
+projection, any other model) the model steps (Λ, M̂, ĝ) are the model's own methods called from
+Python between the compiled phases. All paths are the same composition; the tests check they
+agree bit for bit on the paper's arm and to 1e-12 per sample on URDF arms.
 """
 from __future__ import annotations
 
@@ -23,10 +26,11 @@ from ..models.paper_arm import ArmParams
 from .config import ControllerConfig
 from .flags import Flag
 from .layout import JV, MISC, PS, PV, RG, C, CtlParams, W, flatten, fresh_state, pack_config
+from .model_step import addresses, model_step, model_step_flat, scratch_size
 from .paper_step import paper_step, paper_step_flat
 from .phases import act, combine_static_columns, identification_signals, sense
 
-__all__ = ["Controller"]
+__all__ = ["Controller", "compiled_model_reason"]
 
 _F8 = np.dtype(np.float64)
 
@@ -91,8 +95,9 @@ class Controller:
     reference : ReferenceConfig or array (N, 3, n), optional
         θ_d, θ̇_d, θ̈_d; an array holds one row per sample k·dt. Default: the paper's sine.
     compiled : bool, optional
-        Run the sample as one compiled kernel (possible on the paper's arm; the default there) or
-        as the phases composed from Python around the model's methods (any model).
+        Run the sample as one compiled kernel (the paper's arm; a URDF arm with generated model
+        code, see :func:`compiled_model_reason`) or as the phases composed from Python around
+        the model's methods (any model). Default: compiled where it exists.
     """
 
     def __init__(self, config: ControllerConfig, model, *, dt: float, reference=None,
@@ -103,9 +108,17 @@ class Controller:
             model = model.with_payload(config.model_payload)
         self.config, self.model, self.dt, self.n = config, model, float(dt), int(model.n)
         can = isinstance(model, ArmParams)
-        if compiled and not can:
-            raise ValueError("a compiled controller step exists for the paper's arm only")
-        self._compiled = can if compiled is None else bool(compiled)
+        self._lib = None                                  # the generated model code (URDF arms)
+        if not can and compiled is not False:
+            why = compiled_model_reason(config, model)
+            if why is None:
+                from ..codegen.library import library_for
+                self._lib = library_for(model)
+                if self._lib is None:
+                    why = "no generated model code (see the notice above)"
+            if compiled and why is not None:
+                raise ValueError(f"no compiled controller step here: {why}")
+        self._compiled = (can or self._lib is not None) if compiled is None else bool(compiled)
         self._rp, self._rtab = _pack_any_reference(reference, self.n, self.dt)
         params = pack_params(config, model, self.dt)
         p = params.pvec.shape[1]
@@ -123,16 +136,28 @@ class Controller:
         self._no_static = np.zeros((self.n, p))
         self._arm_diag = np.diag(self.params.jvec[JV.ARM])
         self._t_projected, self._sigma_projected, self._t_now = -math.inf, None, 0.0
-        if self._compiled:
+        if self._lib is not None:
+            self._fa = addresses(self._lib)
+            self._cb = np.zeros(scratch_size(self.n, p))
+            self._fn = compiled_entry(model_step_flat, (
+                self._pb, self._lp, self._sb, self._ls, self._dims, self._rp, self._rtab, self._fa, self._cb,
+                np.zeros(self.n), 0.0, self._tau))
+        elif self._compiled:
             self._fn = compiled_entry(paper_step_flat, (
                 self._pb, self._lp, self._sb, self._ls, self._dims, self._rp, self._rtab, np.zeros(self.n),
                 0.0, self._tau))
 
     @classmethod
-    def from_scenario(cls, scenario, *, reference=None) -> "Controller":
-        """The controller a scenario describes (a built-in name, a TOML path or a Scenario)."""
+    def from_scenario(cls, scenario, *, reference=None, compiled: bool | None = None) -> "Controller":
+        """The controller a scenario describes (a built-in name, a TOML path or a Scenario);
+        ``compiled`` as in the constructor."""
         from ..sim.setup import controller_from_scenario
-        return controller_from_scenario(scenario, reference=reference)
+        return controller_from_scenario(scenario, reference=reference, compiled=compiled)
+
+    @property
+    def compiled(self) -> bool:
+        """Whether a sample runs as one compiled kernel."""
+        return self._compiled
 
     # ---- state, by name
     @property
@@ -200,7 +225,10 @@ class Controller:
         else:
             raise ValueError(f"out must be a writeable, C-contiguous float64 array of shape ({self.n},)")
         t = float(t)
-        if self._compiled:
+        if self._lib is not None:
+            self._flags = int(self._fn(self._pb, self._lp, self._sb, self._ls, self._dims, self._rp,
+                                       self._rtab, self._fa, self._cb, q, t, buf))
+        elif self._compiled:
             self._flags = int(self._fn(self._pb, self._lp, self._sb, self._ls, self._dims, self._rp,
                                        self._rtab, q, t, buf))
         else:
@@ -213,7 +241,9 @@ class Controller:
         """One sample with a given reference (3, n) into ``out`` (n,); returns the flags as an
         int (``flags`` follows). On the paper's arm the compiled kernel, else the composition
         of :mod:`pidac.control.phases` around the model, from Python."""
-        if self._compiled:
+        if self._lib is not None:
+            self._flags = int(model_step(self.params, self.state, self._fa, self._cb, q, t, ref, out))
+        elif self._compiled:
             self._flags = int(paper_step(self.params, self.state, q, t, ref, out))
         else:
             self._flags = self._compose(q, t, ref, out)
@@ -352,6 +382,23 @@ class Controller:
                 return self._project_costly(sig, None, t), 4
             return self._sigma_projected, 4
         return sig, 4
+
+
+def compiled_model_reason(config: ControllerConfig, model) -> str | None:
+    """Why a controller on ``model`` (not the paper's ArmParams) cannot run the compiled
+    sample of :mod:`pidac.control.model_step`, or None if it can: it needs numba's JIT, a
+    URDF model, and no step that runs the model's projection (a convex program, Python only)."""
+    from .._jit import JIT_DISABLED
+    from ..codegen.library import unavailable_reason
+    if JIT_DISABLED:
+        return "numba's JIT is disabled"
+    if not (hasattr(model, "base") and hasattr(model, "pinocchio_model")):
+        return f"no generated model code for {type(model).__name__}"
+    if config.identification.enabled and config.identification.projection:
+        return "identification.projection runs the model's projection (Python only)"
+    if config.mass_matrix == "estimate" and config.mhat_fallback == "projection":
+        return "mhat_fallback = 'projection' runs the model's projection (Python only)"
+    return unavailable_reason()
 
 
 def _pack_any_reference(reference, n: int, dt: float):

@@ -46,15 +46,17 @@ def reference_table(sc: Scenario, reference, n_samples: int):
     return r.runtime()
 
 
-def controller_from_scenario(scenario, *, reference=None) -> Controller:
-    """The controller a scenario describes, with its reference inside."""
+def controller_from_scenario(scenario, *, reference=None, compiled: bool | None = None) -> Controller:
+    """The controller a scenario describes, with its reference inside (``compiled`` as in
+    :class:`~pidac.control.controller.Controller`)."""
     sc = resolve(scenario)
     ref = reference_table(sc, reference, _n_samples(sc))
     cls = Controller
     if sc.controller.kind not in ("pid", "pidac"):      # the baselines: pidac.control.law_controller
         from ..control.law_controller import LawController as cls
     try:
-        return cls(sc.controller.runtime(), sc.controller_arm.runtime(), dt=sc.simulation.dt, reference=ref)
+        return cls(sc.controller.runtime(), sc.controller_arm.runtime(), dt=sc.simulation.dt, reference=ref,
+                   compiled=compiled)
     except ValueError as e:
         raise ScenarioError(f"{sc.name}: {e}") from None
 
