@@ -54,7 +54,7 @@ def _wrapper(prefix: str, name: str, f, real: str) -> tuple[str, str]:
     return sig + ";", "\n".join(body)
 
 
-def generate_c(funcs: ModelFunctions, prefix: str, real: str = "double", *, cse: bool = True) -> dict:
+def generate_c(funcs, prefix: str, real: str = "double", *, cse: bool = True) -> dict:
     """{file name: text}: ``<prefix>.c`` and ``<prefix>.h`` with the functions of ``funcs``
     named ``<prefix>_<NAME>`` (CasADi's calling convention) and ``<prefix>_<NAME>_call``
     (module docstring). ``real``: ``"double"`` or ``"float"`` (casadi_real). ``cse``: common
@@ -135,7 +135,7 @@ class CompiledModel:
         return os.path.basename(self.path).split(".")[0]
 
 
-def compile_and_load(funcs: ModelFunctions, prefix: str = "pidac_model", real: str = "double",
+def compile_and_load(funcs, prefix: str = "pidac_model", real: str = "double",
                      *, quiet: bool = False) -> CompiledModel | None:
     """Generate, compile (cached by source hash) and load the model functions; None, after a
     one-line notice on stderr (unless ``quiet``), when no C compiler is found or it fails."""
@@ -180,5 +180,5 @@ def compile_and_load(funcs: ModelFunctions, prefix: str = "pidac_model", real: s
         addresses[name] = int(ffi.cast("uintptr_t", getattr(lib, f"{prefix}_{name}_call")))
         shapes[name] = (int(f.size1_out(0)), int(f.size2_out(0)))
     return CompiledModel(lib=lib, ffi=ffi, addresses=addresses, shapes=shapes, path=so, real=real,
-                         n=funcs.n, p=funcs.p)
+                         n=funcs.n, p=int(getattr(funcs, "p", 0)))
 

@@ -129,3 +129,37 @@ def model_functions(model) -> ModelFunctions:
     if hasattr(model, "base") and hasattr(model, "_arm"):
         return _urdf(model)
     raise TypeError(f"no symbolic model for {type(model).__name__}: a UrdfModel or ArmParams is needed")
+
+
+@dataclass(frozen=True)
+class PlantFunctions:
+    """The forward dynamics of a URDF arm's plant: ``fd(x, τ, m_p) -> q̈`` (n,) with x = [q; q̇]
+    (2n,), τ the torque given to the ABA [N m] (n,) and m_p (1,) the payload [kg] at the
+    model's payload frame: Featherstone's articulated-body algorithm
+    (:func:`pidac.codegen.symbolic.aba_sx`) on the URDF's inertias plus m_p times the payload's
+    direction (σ is affine in m_p), with the true rotor inertia on the diagonal. The inertias
+    are constants of the code, so only the payload's body carries symbols (about half the
+    operations of symbolic inertias)."""
+
+    fd: ca.Function
+    n: int
+
+    def functions(self) -> dict:
+        """{name: casadi.Function}."""
+        return {"fd": self.fd}
+
+
+def plant_functions(model) -> PlantFunctions:
+    """The :class:`PlantFunctions` of a UrdfModel (its kinematics, gravity, inertias, payload
+    frame and rotor inertia)."""
+    from .symbolic import aba_sx, joint_chain
+    n = model.n
+    x, tau, mp = ca.SX.sym("x", 2 * n), ca.SX.sym("tau", n), ca.SX.sym("mp", 1)
+    arm = model._arm
+    phi0 = np.concatenate([np.asarray(arm.inertias[i].toDynamicParameters(), float) for i in range(1, n + 1)])
+    d = np.asarray(model.payload_direction_standard(), float)[:10 * n]
+    phi = [ca.SX(float(phi0[k])) + (mp[0] * float(d[k]) if d[k] != 0.0 else 0.0) for k in range(10 * n)]
+    rotor = [float(r) for r in model.rotor_inertia]
+    ddq = aba_sx(joint_chain(arm), model.gravity_vector, [x[i] for i in range(n)], [x[n + i] for i in range(n)],
+                 [tau[i] for i in range(n)], ca.vertcat(*phi), rotor)
+    return PlantFunctions(fd=ca.Function("fd", [x, tau, mp], [ca.densify(ddq)], ["x", "tau", "mp"], ["ddq"]), n=n)

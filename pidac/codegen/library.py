@@ -13,7 +13,7 @@ import sys
 
 import numpy as np
 
-__all__ = ["library_for", "model_key", "unavailable_reason"]
+__all__ = ["library_for", "model_key", "plant_key", "plant_library_for", "unavailable_reason"]
 
 _LIBS: dict = {}
 _NOTICED: set = set()
@@ -61,5 +61,31 @@ def library_for(model):
         _LIBS[key] = None
         return None
     lib = compile_and_load(model_functions(model), "pidac_" + ("paper" if key[0] == "paper" else "urdf"))
+    _LIBS[key] = lib
+    return lib
+
+
+def plant_key(model) -> tuple:
+    """What the generated plant code of a UrdfModel depends on (not the payload mass)."""
+    return model_key(model) + (model.payload_frame, tuple(np.asarray(model.payload_inertia, float).ravel()),
+                               tuple(np.asarray(model.rotor_inertia, float)))
+
+
+def plant_library_for(model):
+    """The CompiledModel of :func:`pidac.codegen.functions.plant_functions` (memoized), or None."""
+    key = ("plant",) + plant_key(model)
+    if key in _LIBS:
+        return _LIBS[key]
+    why = unavailable_reason()
+    if why is not None:
+        _notice(why)
+        return None
+    from .build import compile_and_load, find_compiler
+    from .functions import plant_functions
+    if find_compiler() is None:
+        _notice("no C compiler found")
+        _LIBS[key] = None
+        return None
+    lib = compile_and_load(plant_functions(model), "pidac_plant")
     _LIBS[key] = lib
     return lib

@@ -19,6 +19,8 @@ is Y_b = Y_s[:, P1] (the model's :class:`~pidac.models.base_params.BaseParameter
 columns are exactly the model's ``param_names``. sgn is the exact sign (0 at 0), as the model's
 regressor uses.
 
+The joint placements' entries within 1e-15 of 0 or ±1 are taken as exactly that (:func:`_snap`).
+
 Paper arm (:class:`~pidac.models.paper_arm.ArmParams`): Λ of Eq. 9 and M of Eq. 6 from the same
 closed form as :mod:`pidac.models.paper_arm`.
 """
@@ -45,6 +47,16 @@ class JointKind:
 
 
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
+_SNAP = 1e-15
+
+
+def _snap(a):
+    """Entries within 1e-15 of 0 or ±1 set to it: a URDF rpy of ±π/2 gives cos = 6e-17, and an
+    exact 0 or 1 lets the expression drop or skip the product (a 1e-16 relative change)."""
+    a = np.array(a, float)
+    for v in (0.0, 1.0, -1.0):
+        a[np.abs(a - v) < _SNAP] = v
+    return tuple(a) if a.ndim == 1 else a
 
 
 def joint_chain(pin_model) -> tuple[JointKind, ...]:
@@ -64,9 +76,9 @@ def joint_chain(pin_model) -> tuple[JointKind, ...]:
         else:
             axis = tuple(float(a) for a in np.asarray(jm.extract().axis, float))
         pl = pin_model.jointPlacements[i]
-        out.append(JointKind(parent=int(pin_model.parents[i]) - 1, revolute=revolute, axis=axis,
-                             R=tuple(map(tuple, np.asarray(pl.rotation, float))),
-                             p=tuple(np.asarray(pl.translation, float))))
+        out.append(JointKind(parent=int(pin_model.parents[i]) - 1, revolute=revolute, axis=_snap(axis),
+                             R=tuple(map(tuple, _snap(np.asarray(pl.rotation, float)))),
+                             p=tuple(_snap(np.asarray(pl.translation, float)))))
     return tuple(out)
 
 
@@ -234,3 +246,98 @@ def paper_inertia_sx(q, J):
     c2 = ca.cos(q[1])
     m12 = J[1] + 0.5 * J[2] * c2
     return ca.vertcat(ca.horzcat(J[0] + J[1] + J[2] * c2, m12), ca.horzcat(m12, J[1]))
+
+
+# ---- forward dynamics: the articulated-body algorithm (Featherstone 2008, Table 7.1)
+def _xform(R, p):
+    """The 6x6 motion transform ⁱX_λ (Pinocchio's (v, ω) order) of the placement (R, p) of i in λ:
+    [[Rᵀ, -Rᵀ[p]×], [0, Rᵀ]]."""
+    RT = ca.SX(3, 3)
+    for r in range(3):
+        for c in range(3):
+            RT[r, c] = R[c][r]
+    px = ca.SX(3, 3)
+    px[0, 1], px[0, 2], px[1, 0], px[1, 2], px[2, 0], px[2, 1] = -p[2], p[1], p[2], -p[0], -p[1], p[0]
+    X = ca.SX(6, 6)
+    X[0:3, 0:3] = RT
+    X[0:3, 3:6] = -ca.mtimes(RT, px)
+    X[3:6, 3:6] = RT
+    return X
+
+
+def _spatial_inertia_sx(phi):
+    """S(φ) (6x6 SX, (v, ω) order): [[m 1, -[h]×], [[h]×, I_o]]."""
+    m, h = phi[0], phi[1:4]
+    hx = ca.SX(3, 3)
+    hx[0, 1], hx[0, 2], hx[1, 0], hx[1, 2], hx[2, 0], hx[2, 1] = -h[2], h[1], h[2], -h[0], -h[1], h[0]
+    I = ca.SX(3, 3)
+    I[0, 0], I[1, 1], I[2, 2] = phi[4], phi[6], phi[9]
+    I[0, 1] = I[1, 0] = phi[5]
+    I[0, 2] = I[2, 0] = phi[7]
+    I[1, 2] = I[2, 1] = phi[8]
+    S = ca.SX(6, 6)
+    S[0:3, 0:3] = m * ca.SX.eye(3)
+    S[0:3, 3:6] = -hx
+    S[3:6, 0:3] = hx
+    S[3:6, 3:6] = I
+    return S
+
+
+def _crm(v):
+    """v× for a motion v = (v, ω) (6x6): [[ω×, v×], [0, ω×]]."""
+    def sk(a):
+        S = ca.SX(3, 3)
+        S[0, 1], S[0, 2], S[1, 0], S[1, 2], S[2, 0], S[2, 1] = -a[2], a[1], a[2], -a[0], -a[1], a[0]
+        return S
+    C = ca.SX(6, 6)
+    C[0:3, 0:3] = sk(v[3:6])
+    C[0:3, 3:6] = sk(v[0:3])
+    C[3:6, 3:6] = sk(v[3:6])
+    return C
+
+
+def aba_sx(chain, gravity, q, dq, tau, phi, armature):
+    """q̈ = FD(q, q̇, τ; φ, I_a) by the articulated-body algorithm, SX (n,): the joint space
+    inertia includes the rotor inertia I_a on its diagonal (D_i = s_iᵀ U_i + I_a,i, as
+    Pinocchio's ``aba`` with ``model.armature``). ``gravity`` (3,) [m/s²] floats."""
+    n = len(chain)
+    X, S, v, c, IA, pA = [], [], [], [], [], []
+    for i, jk in enumerate(chain):
+        R, p = _placement(jk, q[i])
+        Xi = _xform(R, p)
+        s = ca.SX(6, 1)
+        if jk.revolute:
+            s[3:6] = ca.DM(jk.axis)
+        else:
+            s[0:3] = ca.DM(jk.axis)
+        vi = s * dq[i] if jk.parent < 0 else ca.mtimes(Xi, v[jk.parent]) + s * dq[i]
+        ci = ca.mtimes(_crm(vi), s * dq[i])
+        Ii = _spatial_inertia_sx(phi[10 * i:10 * i + 10])
+        Iv = ca.mtimes(Ii, vi)
+        # v ×* (I v) = -(v×)ᵀ I v
+        pi = -ca.mtimes(_crm(vi).T, Iv)
+        X.append(Xi)
+        S.append(s)
+        v.append(vi)
+        c.append(ci)
+        IA.append(Ii)
+        pA.append(pi)
+    U, D, u = [None] * n, [None] * n, [None] * n
+    for i in reversed(range(n)):
+        U[i] = ca.mtimes(IA[i], S[i])
+        D[i] = ca.mtimes(S[i].T, U[i]) + armature[i]
+        u[i] = tau[i] - ca.mtimes(S[i].T, pA[i])
+        par = chain[i].parent
+        if par >= 0:
+            Ia = IA[i] - ca.mtimes(U[i], U[i].T) / D[i]
+            pa = pA[i] + ca.mtimes(Ia, c[i]) + U[i] * (u[i] / D[i])
+            IA[par] = IA[par] + ca.mtimes(ca.mtimes(X[i].T, Ia), X[i])
+            pA[par] = pA[par] + ca.mtimes(X[i].T, pa)
+    a, ddq = [None] * n, [None] * n
+    a0 = ca.SX(6, 1)
+    a0[0:3] = ca.DM([-float(g) for g in gravity])
+    for i, jk in enumerate(chain):
+        ap = ca.mtimes(X[i], a0 if jk.parent < 0 else a[jk.parent]) + c[i]
+        ddq[i] = (u[i] - ca.mtimes(U[i].T, ap)) / D[i]
+        a[i] = ap + S[i] * ddq[i]
+    return ca.vertcat(*ddq)

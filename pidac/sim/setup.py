@@ -116,12 +116,13 @@ def _check_friction_step(sc: Scenario, arms) -> None:
                                 f"sub-steps of {h:g} s (needs >= {need:.2g}, or more substeps)")
 
 
-def setup_run(scenario, *, reference=None) -> Run:
-    """A validated, packed run of ``scenario`` (a Scenario, name or path)."""
+def setup_run(scenario, *, reference=None, compiled: bool | None = None) -> Run:
+    """A validated, packed run of ``scenario`` (a Scenario, name or path); ``compiled`` as in
+    :class:`~pidac.control.controller.Controller`."""
     sc = resolve(scenario)
     s = sc.simulation
     n_samples = _n_samples(sc)
-    ctl = controller_from_scenario(sc, reference=reference)
+    ctl = controller_from_scenario(sc, reference=reference, compiled=compiled)
     arm = sc.arm.runtime()
     arms = [arm] + [arm.with_payload(p.mp) for p in sc.payload]
     _check_friction_step(sc, arms)

@@ -1,8 +1,10 @@
 """``simulate(scenario, ...)``: one closed-loop run, returning a named :class:`SimResult`.
 
 This is the code path behind ``pidac run`` and ``pidac reproduce``; :class:`Execution` runs a
-set-up (:func:`pidac.sim.setup.setup_run`) through the compiled loop (the paper arm on the
-native plant) or the Python loop (any other plant or model), in one go or chunk by chunk.
+set-up (:func:`pidac.sim.setup.setup_run`) through a compiled loop (the paper arm on the
+native plant, :func:`pidac.sim.loop.run_compiled`; a URDF arm on the native plant with generated
+model code, :func:`pidac.sim.loop_model.run_compiled_model`) or the Python loop (any other plant
+or model, or ``compiled=False``), in one go or chunk by chunk.
 """
 from __future__ import annotations
 
@@ -35,8 +37,14 @@ class Execution:
         self.monitor = new_monitor(n, p, monitor)
         self.compiled = (s.plant == "native" and isinstance(run.arms[0], ArmParams) and ctl._compiled
                          and not self.observers)
+        self.model_loop = None
+        if (s.plant == "native" and not self.compiled and not self.observers
+                and getattr(ctl, "_lib", None) is not None):
+            self.model_loop = self._model_loop_args(run, ctl, n)
         self.done, self.diverged = 0, False
-        if self.compiled:
+        if self.model_loop is not None:
+            self.x = run.x0.copy()
+        elif self.compiled:
             self.x = run.x0.copy()
             self.ev_t = np.array([e[0] for e in run.events], dtype=float)
             self.ev_sigma = np.array([a.params() for a in run.arms])
@@ -51,12 +59,40 @@ class Execution:
             self.plant = make_plant(sc)
             self.plant.reset(run.x0[:n], run.x0[n:])
 
+    @staticmethod
+    def _model_loop_args(run: Run, ctl, n: int):
+        """The fixed arguments of :func:`pidac.sim.loop_model.run_compiled_model`, or None when
+        the plant code cannot be built (then the Python loop on Pinocchio's plant runs)."""
+        from ..codegen.library import plant_library_for
+        arm = run.arms[0]
+        lib = plant_library_for(arm)
+        if lib is None:
+            return None
+        s = run.scenario.simulation
+        std = arm.standard_params()
+        fv, fc = np.array(std[10 * n:11 * n]), np.array(std[11 * n:12 * n])
+        fmode = FRICTION_CODES[s.friction] if np.any(fc != 0.0) else 0
+        from ..plants.compiled_urdf import plant_workspace
+        return dict(ev_sigma=np.array([a.params() for a in run.arms]),
+                    ev_mp=np.array([[a.payload_mass] for a in run.arms]),
+                    ev_t=np.array([e[0] for e in run.events], dtype=float), arm_true=np.asarray(arm.armature, float),
+                    fd=int(lib.addresses["fd"]), fv=fv, fc=fc, lim=np.asarray(arm.effort_limit, float),
+                    fmode=fmode, pwk=plant_workspace(n))
+
     def advance(self, k1: int) -> None:
         """Run samples done..k1-1 (stops early on divergence)."""
         if self.diverged or k1 <= self.done:
             return
         run, ctl, s = self.run, self.run.controller, self.run.scenario.simulation
-        if self.compiled:
+        if self.model_loop is not None:
+            from .loop_model import run_compiled_model
+            a = self.model_loop
+            done, div = run_compiled_model(
+                ctl.params, ctl.state, self.loop, ctl._rp, ctl._rtab, run.fp, run.rnd, a["ev_t"], a["ev_sigma"],
+                a["ev_mp"], a["arm_true"], ctl._fa, ctl._cb, a["fd"], a["fv"], a["fc"], a["lim"], a["fmode"],
+                s.friction_eps, s.dt, s.substeps, self.x, a["pwk"], self.done, k1, s.bound, self.stride, self.logs,
+                self.monitor)
+        elif self.compiled:
             done, div = run_compiled(*self.compiled_args(k1))
         else:
             done, div = run_python(self.plant, ctl, self.loop, run.fp, run.rnd, run.events, self.done, k1,
@@ -93,13 +129,14 @@ class Execution:
 
 
 def simulate(scenario, *, t_end: float | None = None, plant: str | None = None, seed: int | None = None,
-             log_stride: int | None = None, reference=None, observers=()) -> SimResult:
+             log_stride: int | None = None, reference=None, observers=(), compiled: bool | None = None) -> SimResult:
     """Run one scenario (a Scenario, a built-in name or a TOML path).
 
     ``reference``: an array (N, 3, n) of [θ_d, θ̇_d, θ̈_d] per sample, or a callable
     t -> (3, n), instead of the scenario's. ``observers``: callables
     ``obs(k, t, q_true, ref, tau, flags, controller)`` called every sample (the run then takes
-    the Python loop).
+    the Python loop). ``compiled``: the controller's choice (:class:`~pidac.control.controller.Controller`);
+    False runs today's Python composition (and, on a URDF arm, Pinocchio's plant).
     """
     sc = resolve(scenario)
     over = {}
@@ -112,7 +149,7 @@ def simulate(scenario, *, t_end: float | None = None, plant: str | None = None, 
             over[key] = v
     if over:
         sc = sc.with_(simulation=over)
-    run = setup_run(sc, reference=reference)
+    run = setup_run(sc, reference=reference, compiled=compiled)
     ex = Execution(run, stride=sc.simulation.log_stride, log_sigma=sc.controller.identification.enabled,
                    observers=observers)
     ex.advance(run.n_samples)
