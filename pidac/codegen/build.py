@@ -28,8 +28,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .functions import ModelFunctions
-
 __all__ = ["CompiledModel", "compile_and_load", "generate_c", "find_compiler"]
 
 # no -march=native, no fused multiply-add: the same bits on every x86-64 or ARM machine
