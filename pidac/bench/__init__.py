@@ -28,11 +28,12 @@ from ..sim.output import check_json_path, write_json_atomic
 __all__ = ["run_bench", "format_table"]
 
 MODULES = ("bench_rls", "bench_controller", "bench_loop", "bench_alloc", "bench_many", "bench_compile",
-           "bench_analysis", "bench_urdf", "bench_robots", "bench_sweep", "bench_rt")
+           "bench_analysis", "bench_urdf", "bench_robots", "bench_codegen", "bench_sweep", "bench_rt")
 
 #: benchmarks of the extras: (extra, distributions it installs); skipped, and said so, without them
 NEEDS = {"bench_urdf": ("urdf", ("pin", "example-robot-data")),
          "bench_robots": ("urdf", ("pin", "example-robot-data")),
+         "bench_codegen": ("codegen", ("pin", "example-robot-data", "casadi", "cffi")),
          "bench_sweep": ("sweep", ("dask", "pyarrow"))}
 
 
@@ -169,6 +170,35 @@ def format_table(rows: list[dict], r: dict | None = None) -> str:
     return "\n".join(out)
 
 
+def _rows_codegen(b: dict, judge) -> list[dict]:
+    """Rows of bench_codegen (generated model code on the Panda, issue 22)."""
+    us = "µs"
+    pin = f"Pinocchio regressor from Python {b['pin_regressor_us']:.1f} µs"
+    return [
+        _row("Panda: generate + compile the model code", b["generate_s"] + b["compile_s"], "s", None, None, None,
+             f"symbolic {b['symbolic_s']:.2f} s, C {b['c_kbytes']:.0f} kB, gcc {b['compile_s']:.1f} s"),
+        _row("Panda regressor, generated, compiled code", b["Y_us"], us, "<= 2 µs", judge(b["Y_us"] <= 2.0), None, pin),
+        _row("Panda M(q; σ), generated, compiled code", b["M_us"], us, "<= 1 µs", judge(b["M_us"] <= 1.0), None,
+             f"g {b['g_us']:.2f} µs, plant ABA {b['fd_us']:.2f} µs"),
+        _row("RLS update p = 62, m = 7, compiled", b["rls_62x7_us"], us, "<= 5 µs", judge(b["rls_62x7_us"] <= 5.0),
+             None, f"wide vs core order {b['rls_wide_vs_core_rel']:.1e}"),
+        _row("Panda PID-DAC+SI sample, compiled loop", b["sample_loop_us"], us, "<= 10 µs",
+             judge(b["sample_loop_us"] <= 10.0), None, ""),
+        _row("Panda PID-DAC+SI Controller.step, from Python", b["step_compiled_us"], us,
+             "<= 15 µs, <= 5 regressor calls",
+             judge(b["step_compiled_us"] <= 15.0 and b["step_over_pin_regressor"] <= 5.0), None,
+             f"{b['step_over_pin_regressor']:.1f} regressor calls; Python path {b['step_python_us']:.0f} µs"),
+        _row(f"{b['t_end_s']:g} s Panda PID-DAC+SI run, compiled loop", b["run_native_s"], "s",
+             "<= 1.2 s, >= 1.8x faster than MuJoCo",
+             judge(b["t_end_s"] == 15.0 and b["run_native_s"] <= 1.2 and b["ratio_mujoco_over_native"] >= 1.8),
+             None, f"MuJoCo {b['run_mujoco_s']:.2f} s ({b['ratio_mujoco_over_native']:.1f}x); Python path "
+                   f"{b['run_python_s']:.1f} s for {b['python_t_end_s']:g} s"),
+        _row(f"{b['sweep_runs']} Panda runs of {b['sweep_t_end_s']:g} s, pool", b["sweep_wall_s"], "s", None, None,
+             None, f"{b['sweep_runs_per_s']:.2f} runs/s; Python path "
+                   f"{b.get('sweep_python_runs_per_s', float('nan')):.3f} runs/s"),
+    ]
+
+
 def _rows_rooms(r: dict, quick: bool) -> list[dict]:
     """Rows of the analysis, URDF, sweep and real-time benchmarks."""
     rows = []
@@ -202,6 +232,8 @@ def _rows_rooms(r: dict, quick: bool) -> list[dict]:
                 rows.append(_row(f"{h:g} s Panda PID-DAC+SI run, {plant}", b[f"run_{plant}_s"], "s",
                                  f"<= {tgt:g} s (15 s)", judge(h == 15.0 and b[f"run_{plant}_s"] <= tgt), None,
                                  f"CPU {b[f'run_{plant}_cpu_s']:.2f} s"))
+    if "bench_codegen" in r:
+        rows += _rows_codegen(r["bench_codegen"], judge)
     if "bench_sweep" in r:
         b = r["bench_sweep"]
         if "scale" in b:

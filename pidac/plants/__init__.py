@@ -9,7 +9,8 @@ from __future__ import annotations
 __all__ = ["make_plant"]
 
 
-def make_plant(scenario):
-    """The plant a scenario (Scenario, built-in name or TOML path) describes, at its initial angle."""
+def make_plant(scenario, *, compiled: bool | None = None):
+    """The plant a scenario (Scenario, built-in name or TOML path) describes, at its initial angle
+    (``compiled``: see :func:`pidac.sim.setup.make_plant`)."""
     from ..sim.setup import make_plant as _make
-    return _make(scenario)
+    return _make(scenario, compiled=compiled)

@@ -1,4 +1,5 @@
-"""The plant of a URDF arm by name: ``"native"`` (Pinocchio's ABA, RK4) or ``"mujoco"``.
+"""The plant of a URDF arm by name: ``"native"`` (Pinocchio's ABA, RK4), ``"compiled"`` (the
+same on the generated ABA) or ``"mujoco"``.
 
 The two names are those of the scenario key ``[simulation] plant``; options are passed on
 (``dt`` [s], ``substeps``, ``friction``, ``friction_eps`` [rad/s], ``torque_limit``, and for
@@ -18,6 +19,9 @@ def make_urdf_plant(model, plant: str = "native", **options):
     if plant == "native":
         from .pinocchio import PinocchioPlant
         return PinocchioPlant(model, **options)
+    if plant == "compiled":             # the same equations on the generated ABA (pidac.codegen)
+        from .compiled_urdf import CompiledUrdfPlant
+        return CompiledUrdfPlant(model, **options)
     if plant == "mujoco":
         from .mujoco_urdf import MujocoUrdfPlant
         return MujocoUrdfPlant(model, **options)

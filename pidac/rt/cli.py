@@ -51,7 +51,9 @@ def _timing_options(p) -> None:
     """The options both subcommands share: busy-wait tail, SCHED_FIFO and its priority, CPUs."""
     p.add_argument("--busy-wait", type=_num("--busy-wait", 0, 2000), default=200.0, metavar="US",
                    help="spin this long before each deadline [µs] (default 200)")
-    p.add_argument("--fifo", action="store_true", help="ask for SCHED_FIFO (falls back quietly)")
+    p.add_argument("--fifo", action=argparse.BooleanOptionalAction, default=None,
+                   help="ask for SCHED_FIFO (falls back with a notice); default: on for control, off for "
+                        "plant-server")
     p.add_argument("--priority", type=_num("--priority", 1, 99, integer=True), default=10,
                    help="SCHED_FIFO priority (default 10)")
     p.add_argument("--cpu", type=_num("--cpu", 0, 4095, integer=True), action="append",
@@ -135,7 +137,7 @@ def _server(a) -> int:
     srv.on_session_end = lambda s: print(serve_forever_line(s), flush=True)
     old = {sig: signal.signal(sig, lambda *_: srv.stop()) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
-        with realtime(a.fifo, a.priority, a.cpu) as grant:
+        with realtime(bool(a.fifo), a.priority, a.cpu) as grant:
             mode = "lockstep" if a.lockstep else f"real time at T = {sc.simulation.dt * 1e3:g} ms"
             rt = "SCHED_FIFO" if grant.fifo_granted else "SCHED_OTHER"
             print(f"plant-server: {sc.name} ({sc.simulation.plant} plant) on {srv.address[0]}:{srv.address[1]}, "
@@ -155,7 +157,7 @@ def _control(a) -> int:
     from .loop import LoopOptions
     from .udp import NoServer
     opts = ClientOptions(
-        seconds=a.seconds, fifo=a.fifo, priority=a.priority, cpus=tuple(a.cpu) if a.cpu else None,
+        seconds=a.seconds, fifo=a.fifo is not False, priority=a.priority, cpus=tuple(a.cpu) if a.cpu else None,
         connect_timeout=a.connect_timeout, figure=not a.no_figure,
         loop=LoopOptions(busy_ns=int(a.busy_wait * 1e3), window_ns=int(a.window * 1e3),
                          lead_ns=int(a.lead * 1e3)),

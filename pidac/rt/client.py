@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,7 +32,7 @@ class ClientOptions:
     seconds: float | None = None
     loop: LoopOptions = LoopOptions()
     policy: SafeStopPolicy = SafeStopPolicy()
-    fifo: bool = False
+    fifo: bool = True            # asked for by default; refused: one notice line, SCHED_OTHER
     priority: int = 10
     cpus: tuple | None = None
     connect_timeout: float = 10.0
@@ -78,6 +79,8 @@ def run_control(scenario, host: str, port: int, out=None,
     load = [os.getloadavg()]
     try:
         with realtime(options.fifo, options.priority, options.cpus) as grant, gc_paused():
+            if options.fifo and not grant.fifo_granted:
+                print(f"pidac: notice: {grant.note or 'SCHED_FIFO refused'}; running SCHED_OTHER", file=sys.stderr)
             t0 = drv.connect(options.connect_timeout)
             log = run_loop(drv, ctl, samples, T, options.policy, options.loop, start_ns=t0)
     finally:

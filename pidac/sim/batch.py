@@ -136,9 +136,9 @@ def _resolve(scenarios):
     return out
 
 
-def _one(sc, t_end, arrays):
+def _one(sc, t_end, arrays, compiled=None):
     from ..sim.simulate import simulate
-    res = simulate(sc, t_end=t_end)
+    res = simulate(sc, t_end=t_end, compiled=compiled)
     out = res.summary()
     if arrays:
         out["arrays"] = {k: (None if getattr(res, k) is None else np.array(getattr(res, k)))
@@ -146,9 +146,9 @@ def _one(sc, t_end, arrays):
     return out
 
 
-def _run_chunk(start, scs, t_end, arrays):
+def _run_chunk(start, scs, t_end, arrays, compiled=None):
     """Worker task: a chunk of consecutive scenarios; returns (start, [results])."""
-    return start, [_one(sc, t_end, arrays) for sc in scs]
+    return start, [_one(sc, t_end, arrays, compiled) for sc in scs]
 
 
 def _worker_init():
@@ -190,7 +190,7 @@ class _Bar:
 
 def simulate_many(scenarios, *, workers: int | None = None, t_end: float | None = None,
                   progress: bool = True, arrays: bool = False, chunksize: int | None = None,
-                  start_method: str | None = None) -> list[dict]:
+                  start_method: str | None = None, compiled: bool | None = None) -> list[dict]:
     """Run N scenarios, in a process pool of ``workers`` processes; results in input order.
 
     Parameters
@@ -204,6 +204,7 @@ def simulate_many(scenarios, *, workers: int | None = None, t_end: float | None 
         (``t, theta, theta_d, tau, flags, sigma_hat``); off by default to keep results light.
     chunksize : scenarios per task (default: about 8 tasks per worker, at most 32 per task).
     start_method : ``"fork"`` (default where available) | ``"spawn"`` | ``"forkserver"``.
+    compiled : the controller's path, as ``simulate(compiled=...)`` (default: compiled where it exists).
 
     Returns a list of ``SimResult.summary()`` dicts, the i-th for the i-th scenario.
     """
@@ -228,7 +229,7 @@ def simulate_many(scenarios, *, workers: int | None = None, t_end: float | None 
             out = []
             with blas_threads_limited(1):
                 for sc in scs:
-                    out.append(_one(sc, t_end, arrays))
+                    out.append(_one(sc, t_end, arrays, compiled))
                     bar.update(1)
             return out
         _warm_up(scs[0])
@@ -237,7 +238,7 @@ def simulate_many(scenarios, *, workers: int | None = None, t_end: float | None 
             ctx = mp.get_context(start_method)
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
                                      initializer=_worker_init) as ex:
-                futs = [ex.submit(_run_chunk, a, scs[a:b], t_end, arrays)
+                futs = [ex.submit(_run_chunk, a, scs[a:b], t_end, arrays, compiled)
                         for a, b in _chunks(n, workers, chunksize)]
                 try:
                     for f in as_completed(futs):

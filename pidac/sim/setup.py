@@ -61,17 +61,24 @@ def controller_from_scenario(scenario, *, reference=None, compiled: bool | None 
         raise ScenarioError(f"{sc.name}: {e}") from None
 
 
-def make_plant(scenario):
+def make_plant(scenario, *, compiled: bool | None = None):
     """The plant a scenario describes (``simulation.plant``), at rest at the initial angle: for the
-    paper arm the native RK4 plant or MuJoCo; for a URDF arm Pinocchio's ABA with RK4 sub-steps
-    (``"native"``) or MuJoCo from the same URDF (:func:`pidac.plants.urdf.make_urdf_plant`)."""
+    paper arm the native RK4 plant or MuJoCo; for a URDF arm ``"native"`` is the generated ABA
+    with RK4 sub-steps (:class:`~pidac.plants.compiled_urdf.CompiledUrdfPlant`; ``compiled=False``
+    or no generated code: Pinocchio's ABA, the same equations) or MuJoCo from the same URDF
+    (:func:`pidac.plants.urdf.make_urdf_plant`)."""
     sc = resolve(scenario)
     s, arm = sc.simulation, sc.arm.runtime()
     if not isinstance(arm, ArmParams):
         from ..plants.urdf import make_urdf_plant
         extra = {"integrator": s.mujoco_integrator} if s.plant == "mujoco" else {}
+        kind = s.plant
+        if kind == "native" and compiled is not False:
+            from ..codegen.library import plant_library_for, unavailable_reason
+            if unavailable_reason() is None and plant_library_for(arm) is not None:
+                kind = "compiled"
         try:
-            pl = make_urdf_plant(arm, s.plant, dt=s.dt, substeps=s.substeps, friction=s.friction,
+            pl = make_urdf_plant(arm, kind, dt=s.dt, substeps=s.substeps, friction=s.friction,
                                  friction_eps=s.friction_eps, **extra)
         except ValueError as e:
             raise ScenarioError(f"{sc.name}: simulation: {e}") from None

@@ -56,7 +56,7 @@ class Execution:
             if run.fp[FP_JITTER] > 0.0:
                 raise ScenarioError("faults.jitter needs the compiled loop (the paper arm on the native "
                                     "plant, without observers)")
-            self.plant = make_plant(sc)
+            self.plant = make_plant(sc, compiled=False)     # the Python loop: Pinocchio's plant, as before
             self.plant.reset(run.x0[:n], run.x0[n:])
 
     @staticmethod

@@ -74,3 +74,10 @@ def test_payload_change_equals_a_plant_built_with_it(arm):
         built.step(tau)
     np.testing.assert_array_equal(changed.q, built.q)
     np.testing.assert_array_equal(changed.dq, built.dq)
+
+
+def test_make_plant_gives_the_compiled_plant_for_native_urdf_scenarios():
+    import pidac
+    from pidac.plants.compiled_urdf import CompiledUrdfPlant
+    assert isinstance(pidac.plants.make_plant("ur5-pidac-si"), CompiledUrdfPlant)
+    assert isinstance(pidac.plants.make_plant("ur5-pidac-si", compiled=False), PinocchioPlant)

@@ -25,7 +25,7 @@ def test_compiled_urdf_loop_equals_python_loop_on_the_compiled_plant(monkeypatch
     ex.advance(run.n_samples)
     fast = ex.result()
 
-    def plant(scenario):
+    def plant(scenario, **_):
         s, arm = scenario.simulation, scenario.arm.runtime()
         p = CompiledUrdfPlant(arm, dt=s.dt, substeps=s.substeps, friction=s.friction, friction_eps=s.friction_eps)
         p.reset(s.initial_angle)
