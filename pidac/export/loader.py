@@ -179,6 +179,7 @@ class _SimAdapter:
     doing the work; σ̂ copied back after each sample so the log shows the C's estimate."""
 
     _compiled = False
+    _lib = None               # not the compiled URDF loop either: the loop must call this step
 
     def __init__(self, py, c):
         self._py, self._c = py, c

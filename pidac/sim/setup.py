@@ -46,30 +46,39 @@ def reference_table(sc: Scenario, reference, n_samples: int):
     return r.runtime()
 
 
-def controller_from_scenario(scenario, *, reference=None) -> Controller:
-    """The controller a scenario describes, with its reference inside."""
+def controller_from_scenario(scenario, *, reference=None, compiled: bool | None = None) -> Controller:
+    """The controller a scenario describes, with its reference inside (``compiled`` as in
+    :class:`~pidac.control.controller.Controller`)."""
     sc = resolve(scenario)
     ref = reference_table(sc, reference, _n_samples(sc))
     cls = Controller
     if sc.controller.kind not in ("pid", "pidac"):      # the baselines: pidac.control.law_controller
         from ..control.law_controller import LawController as cls
     try:
-        return cls(sc.controller.runtime(), sc.controller_arm.runtime(), dt=sc.simulation.dt, reference=ref)
+        return cls(sc.controller.runtime(), sc.controller_arm.runtime(), dt=sc.simulation.dt, reference=ref,
+                   compiled=compiled)
     except ValueError as e:
         raise ScenarioError(f"{sc.name}: {e}") from None
 
 
-def make_plant(scenario):
+def make_plant(scenario, *, compiled: bool | None = None):
     """The plant a scenario describes (``simulation.plant``), at rest at the initial angle: for the
-    paper arm the native RK4 plant or MuJoCo; for a URDF arm Pinocchio's ABA with RK4 sub-steps
-    (``"native"``) or MuJoCo from the same URDF (:func:`pidac.plants.urdf.make_urdf_plant`)."""
+    paper arm the native RK4 plant or MuJoCo; for a URDF arm ``"native"`` is the generated ABA
+    with RK4 sub-steps (:class:`~pidac.plants.compiled_urdf.CompiledUrdfPlant`; ``compiled=False``
+    or no generated code: Pinocchio's ABA, the same equations) or MuJoCo from the same URDF
+    (:func:`pidac.plants.urdf.make_urdf_plant`)."""
     sc = resolve(scenario)
     s, arm = sc.simulation, sc.arm.runtime()
     if not isinstance(arm, ArmParams):
         from ..plants.urdf import make_urdf_plant
         extra = {"integrator": s.mujoco_integrator} if s.plant == "mujoco" else {}
+        kind = s.plant
+        if kind == "native" and compiled is not False:
+            from ..codegen.library import plant_library_for, unavailable_reason
+            if unavailable_reason() is None and plant_library_for(arm) is not None:
+                kind = "compiled"
         try:
-            pl = make_urdf_plant(arm, s.plant, dt=s.dt, substeps=s.substeps, friction=s.friction,
+            pl = make_urdf_plant(arm, kind, dt=s.dt, substeps=s.substeps, friction=s.friction,
                                  friction_eps=s.friction_eps, **extra)
         except ValueError as e:
             raise ScenarioError(f"{sc.name}: simulation: {e}") from None
@@ -114,12 +123,13 @@ def _check_friction_step(sc: Scenario, arms) -> None:
                                 f"sub-steps of {h:g} s (needs >= {need:.2g}, or more substeps)")
 
 
-def setup_run(scenario, *, reference=None) -> Run:
-    """A validated, packed run of ``scenario`` (a Scenario, name or path)."""
+def setup_run(scenario, *, reference=None, compiled: bool | None = None) -> Run:
+    """A validated, packed run of ``scenario`` (a Scenario, name or path); ``compiled`` as in
+    :class:`~pidac.control.controller.Controller`."""
     sc = resolve(scenario)
     s = sc.simulation
     n_samples = _n_samples(sc)
-    ctl = controller_from_scenario(sc, reference=reference)
+    ctl = controller_from_scenario(sc, reference=reference, compiled=compiled)
     arm = sc.arm.runtime()
     arms = [arm] + [arm.with_payload(p.mp) for p in sc.payload]
     _check_friction_step(sc, arms)

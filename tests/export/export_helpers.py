@@ -47,7 +47,8 @@ def record(sc, t_end=None):
     rows = []
 
     class Recorder:
-        _compiled = False
+        _compiled = False        # the Python loop (it calls step_with_reference every sample)
+        _lib = None
 
         def __getattr__(self, k):
             return getattr(py, k)
