@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,7 +32,7 @@ class ClientOptions:
     seconds: float | None = None
     loop: LoopOptions = LoopOptions()
     policy: SafeStopPolicy = SafeStopPolicy()
-    fifo: bool = False
+    fifo: bool = True            # asked for by default; refused: one notice line, SCHED_OTHER
     priority: int = 10
     cpus: tuple | None = None
     connect_timeout: float = 10.0
@@ -62,8 +63,11 @@ def _controller(sc):
 
 
 def run_control(scenario, host: str, port: int, out=None,
-                options: ClientOptions = ClientOptions()) -> ControlRun:
-    """Run the scenario's controller against the plant server at host:port (module docstring)."""
+                options: ClientOptions = ClientOptions(), controller=None) -> ControlRun:
+    """Run the scenario's controller against the plant server at host:port (module docstring).
+
+    ``controller``: another object with the Controller interface (``step(q, t)``, ``reset()``,
+    ``flags``, ``n``) to run instead, e.g. the exported C (:func:`pidac.export.load`)."""
     from ..sim.output import check_writable
     sc = load_scenario_any(scenario)
     if out is not None:
@@ -73,11 +77,15 @@ def run_control(scenario, host: str, port: int, out=None,
     if not (math.isfinite(seconds) and seconds > 0):
         raise ValueError(f"seconds must be finite and > 0, got {seconds}")
     samples = max(1, round(seconds / T))
-    ctl = _controller(sc)
+    ctl = _controller(sc) if controller is None else controller
+    if controller is not None:
+        ctl.reset()
     drv = UdpDriver(host, port, ctl.n, capacity=2 * samples + 1000)
     load = [os.getloadavg()]
     try:
         with realtime(options.fifo, options.priority, options.cpus) as grant, gc_paused():
+            if options.fifo and not grant.fifo_granted:
+                print(f"pidac: notice: {grant.note or 'SCHED_FIFO refused'}; running SCHED_OTHER", file=sys.stderr)
             t0 = drv.connect(options.connect_timeout)
             log = run_loop(drv, ctl, samples, T, options.policy, options.loop, start_ns=t0)
     finally:
