@@ -54,6 +54,16 @@ def _seed(s: str) -> int:
     return v
 
 
+def _freeze_start(s: str) -> float:
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--freeze-start must be a number of seconds, got {s!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"--freeze-start must be finite and > 0 s, got {s!r}")
+    return v
+
+
 def _hours(s: str) -> float:
     try:
         v = float(s)
@@ -96,6 +106,8 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--scenario", nargs="+", metavar="NAME", help="scenarios (names or TOML paths) instead of "
                    "the paper's three controllers")
     f.add_argument("--seeds", type=positive_int, default=3, help="seeds of the random faults (default 3)")
+    f.add_argument("--freeze-start", type=_freeze_start, metavar="S",
+                   help="when the encoder freezes start [s] (default min(5, 0.4·t_end))")
 
     sk = sub.add_parser("soak", help="long PID-DAC+SI run: finiteness, P ≻ 0, bounded error")
     sk.add_argument("--hours", type=_hours, default=1.0, help="simulated hours (default 1)")
@@ -147,7 +159,12 @@ def _cmd_faults(a) -> int:
     from .paper.fault_table import fault_table
     from .sim.output import check_writable
     check_writable(a.out)
-    path = fault_table(out=a.out, t_end=a.t_end, seeds=a.seeds, scenarios=a.scenario)
+    if a.freeze_start is not None and a.freeze_start >= a.t_end:
+        print(f"pidac: error: --freeze-start {a.freeze_start:g} s is not before --t-end {a.t_end:g} s",
+              file=sys.stderr)
+        return 2
+    path = fault_table(out=a.out, t_end=a.t_end, seeds=a.seeds, scenarios=a.scenario,
+                       freeze_start=a.freeze_start)
     print(f"fault table: {path}")
     return 0
 

@@ -27,11 +27,14 @@ class Flag(enum.IntFlag):
     LAW_ESTIMATE_RESET = 512  #: a baseline law's own estimate was reset or its update skipped (INDI: Ĝ
                               #: non-finite or singular, back to G0; Slotine-Li: a non-finite σ̂ update)
     LAW_PROJECTED = 1024     #: Slotine-Li: a parameter estimate was clamped to its projection box
+    STALE = 2048             #: the reading has not changed for longer than the motion allows (``stale_counts``):
+                             #: the angle is predicted, the identifier pauses (not in the paper)
+    STALE_LIMIT = 4096       #: stale for longer than ``stale_limit``: the safe output (``stale_action``)
 
 
 #: bits that mean a bad signal or a lost sample (not saturation, resets or the M̂ fallback)
 INPUT_FAULTS = (Flag.NONFINITE_INPUT | Flag.GLITCH | Flag.NONFINITE_OUTPUT | Flag.DROPPED_SAMPLE
-                | Flag.RESYNC)
+                | Flag.RESYNC | Flag.STALE | Flag.STALE_LIMIT)
 
 
 def describe_flags(flags: int) -> list[str]:

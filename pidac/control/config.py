@@ -111,6 +111,24 @@ class ControllerConfig:
                                       le=0.1, source="Table 1 (2π/4000)")
     encoder_rounding: str = param("round", doc="mid-tread rounding or a truncating counter",
                                   choices=("round", "floor"))
+    stale_detect: bool = param(True, doc="flag a reading that has not changed on any joint for longer "
+                               "than the motion allows (STALE), predict the angle θ_d - e0 meanwhile and "
+                               "pause the identifier (not in the paper; pidac.control.phases)")
+    stale_counts: float = param(3.0, doc="stale once a joint should have moved this many encoder counts "
+                                "(at min(its count rate at its last change, |θ̇_d|), see stale_follow) since "
+                                "its reading last changed (not in the paper)", unit="counts", gt=0, le=1e6)
+    stale_follow: float = param(0.5, doc="a joint counts towards stale_counts only while it follows the "
+                                "command: its count rate of the sign of θ̇_d and at least this fraction of "
+                                "|θ̇_d| (not in the paper)", ge=0, le=1)
+    stale_error: float = param(0.01, doc="... and only while its tracking error is within this (6 counts of "
+                               "2π/4000): an arm further off its reference may be stalled or correcting, which "
+                               "a frozen encoder cannot be told from (not in the paper)", unit="rad", gt=0, le=10)
+    stale_limit: float = param(0.3, doc="stale for longer than this: the safe output stale_action, flag "
+                               "STALE_LIMIT (not in the paper)", unit="s", gt=0, le=1e6)
+    stale_action: str = param("brake", doc="the safe output past stale_limit: hold the last torque, command "
+                              "zero, or zero and the brake (in pidac.simulate the brake locks the arm where "
+                              "it is, as the plant server does; the real-time client: SafeStopPolicy.on_stale) "
+                              "(not in the paper)", choices=("hold", "zero", "brake"))
     identification: IdentificationConfig = IdentificationConfig()
     law: LawConfig = LawConfig()
 

@@ -70,7 +70,7 @@ def pack_params(cfg: ControllerConfig, model, dt: float) -> CtlParams:
     jvec[JV.TLIM] = torque_limits(cfg, model)
     jvec[JV.FVISC], jvec[JV.FCOUL] = fidx[:, 0], fidx[:, 1]
     A, B = cfg.identification.svf(dt).matrices()
-    return CtlParams(cfg=pack_config(cfg), idc=cfg.identification.pack(), esds_v=cfg.esds_params(1, dt).pack(n),
+    return CtlParams(cfg=pack_config(cfg, dt), idc=cfg.identification.pack(), esds_v=cfg.esds_params(1, dt).pack(n),
                      esds_a=cfg.esds_params(2, dt).pack(n), pid=cfg.pid_params(dt).pack(n),
                      lpf=cfg.lpf_params(dt).pack(), svf=np.vstack([A, B]), pvec=pvec, jvec=jvec,
                      dif=cfg.differentiator_pack(dt))

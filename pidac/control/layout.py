@@ -28,18 +28,24 @@ __all__ = ["CtlParams", "CtlState", "C", "W", "MISC", "PV", "JV", "RG", "PS", "p
 # Scalar options the kernels read, in this order (all from ControllerConfig).
 _SCALARS = ("kind", "mass_matrix", "mass_scale", "mhat_fallback", "memory", "lpf_position",
             "feedforward", "glitch_threshold", "glitch_resync", "angle_limit", "encoder_resolution",
-            "encoder_rounding", "feedforward_at", "differentiator")
+            "encoder_rounding", "feedforward_at", "differentiator", "stale_detect", "stale_counts",
+            "stale_follow", "stale_error", "stale_limit", "stale_action", "sample_time")
 #: indices into ``cfg``
 C = enum.IntEnum("C", [(k.upper(), i) for i, k in enumerate(_SCALARS)])
 #: rows of the (len(W), n) per-joint array ``work``: signals of the sample, the blocks' per-joint
-#: state (integral, low-pass, DAC memory, last readings) and scratch
+#: state (integral, low-pass, DAC memory, last readings, the stale check's Q_RAW .. E0 of
+#: :mod:`pidac.control.phases`) and scratch
 W = enum.IntEnum("W", [(k, i) for i, k in enumerate((
     "QM", "VEL", "ACC", "E", "DE", "U", "TAU", "IOLD", "TAU_ID", "TMP0", "TMP1", "FF", "SAVE_Z",
     "SAVE_V", "SAVE_D", "QF", "DQF", "DDQF", "UIN", "MEM0",
     "INTEGRAL", "LPF", "Q_PREV", "CAND", "FF_PREV", "MEM_APPLIED", "MEM_V", "MEM_D", "ARM_TRUE",
-    "REF0", "REF1", "REF2"))])
-#: the controller's own scalar state
-MISC = enum.IntEnum("MISC", [("INIT", 0), ("N_GLITCH", 1), ("AMAX", 2)])
+    "REF0", "REF1", "REF2", "Q_RAW", "N_SAME", "V0", "SD", "E0",
+    "SNAP_INTEGRAL", "SNAP_LPF", "SNAP_MEM_APPLIED", "SNAP_MEM_V", "SNAP_MEM_D"))])
+#: the controller's own scalar state; STALE: 0 fresh, 1 riding through a stale reading, 2 the
+#: safe output; N_STALE: samples predicted so far; N_SAME: consecutive samples with no joint's
+#: reading changed; N_RUN: samples since the (re)start
+MISC = enum.IntEnum("MISC", [("INIT", 0), ("N_GLITCH", 1), ("AMAX", 2), ("STALE", 3), ("N_STALE", 4),
+                             ("N_SAME", 5), ("N_RUN", 6)])
 
 
 #: rows of CtlParams.pvec (p,) per row
@@ -85,10 +91,14 @@ class CtlState(NamedTuple):
     dif: np.ndarray        # (2n, 6): a non-ESDS differentiator's state (rows 0..n-1) and output
 
 
-def pack_config(cfg: ControllerConfig) -> np.ndarray:
-    """The scalar options as floats, choices as their codes (indices :class:`C`)."""
+def pack_config(cfg: ControllerConfig, dt: float) -> np.ndarray:
+    """The scalar options as floats, choices as their codes (indices :class:`C`); the sample
+    period dt [s] as ``sample_time``."""
     out = np.zeros(len(C))
     for name in _SCALARS:
+        if name == "sample_time":
+            out[C.SAMPLE_TIME] = float(dt)
+            continue
         if name == "feedforward_at":
             out[C.FEEDFORWARD_AT] = code(cfg.identification, name)
             continue

@@ -15,6 +15,23 @@ in :class:`pidac.control.controller.Controller`) and the rest is here:
      a flag (the blocks are not fed the bad value). After ``glitch_resync`` consecutive jumps
      that agree with each other (a new level inside the range), the level is accepted (flag
      ``RESYNC``) and the differentiators restart there: a frozen encoder that thaws is a real jump.
+  2b. stale reading (``stale_detect``, not in the paper): no joint's reading has changed, and
+     some joint j should have moved by more than ``stale_counts`` encoder counts since its own
+     reading last changed, at the speed min(|v0_j|, |θ̇_d,j|) per sample (v0_j: its count rate
+     at that change, Δθ_m,j / samples since the change before), counted only while it follows
+     the command (v0_j of the sign of θ̇_d,j, |v0_j| ≥ ``stale_follow`` |θ̇_d,j|, and its error
+     then within ``stale_error``), from ``stale_limit`` s after the (re)start (its transient). An
+     arm at rest, commanded to rest, reversing or not following the command (a PID arm lagging
+     and sticking) is never stale. While stale (flag ``STALE``) the angle is predicted as
+     θ_m = θ_d - e0 (e0: each joint's tracking error at its last change), the differentiator
+     is restarted on the predicted motion (θ_d, θ̇_d, θ̈_d) and the identifier pauses. The jump
+     check compares with the prediction, so a thawed reading within ``glitch_threshold`` of it
+     is accepted at once (``STALE | RESYNC``; the ESDS restarts at it with the predicted
+     velocity and acceleration, the integral and filters go on), while a spike is rejected as
+     before. Past ``stale_limit`` s of unchanged reading (flag ``STALE_LIMIT``) the output is
+     the safe one (``stale_action``: hold τ(k-1), zero, or zero with the brake, which the
+     simulation loop and the real-time client apply) until the reading changes; that thaw is
+     checked against the frozen reading and restarts the differentiators.
   3. ESDS twice: θ̇_e = x2 of stage 1 fed θ_m; θ̈_e = x2 of stage 2 fed θ̇_e   (Eq. 2-3);
      or, with ``differentiator``, Levant's robust exact differentiator, a backward difference with
      a low-pass, or a Kalman filter on a constant-acceleration model (pidac.blocks.levant,
@@ -54,11 +71,18 @@ __all__ = ["sense", "identification_signals", "combine_static_columns", "act"]
 
 _NONFINITE_INPUT, _GLITCH, _SATURATED, _NONFINITE_OUTPUT, _RESYNC = (
     int(Flag.NONFINITE_INPUT), int(Flag.GLITCH), int(Flag.SATURATED), int(Flag.NONFINITE_OUTPUT), int(Flag.RESYNC))
+_STALE, _STALE_LIMIT = int(Flag.STALE), int(Flag.STALE_LIMIT)
+_NO_CHANGE_YET = -1e18      # N_SAME of a joint whose reading has not changed since the start
+#: the rows a stale onset restores (the PID integral, the low-pass, the DAC memory), in the order
+#: of W.SNAP_INTEGRAL ..
+_SNAPPED = (int(W.INTEGRAL), int(W.LPF), int(W.MEM_APPLIED), int(W.MEM_V), int(W.MEM_D))
 
 
 @njit(inline="always")
 def sense(cfg, svf_on, pv, pa, xv, xa, dp, dz, ms, wk, svf, q_sensor, ref, tau_out):
-    """Steps 1-4; returns (flags, ok, just_started). When not ok, tau_out holds τ(k-1).
+    """Steps 1-4; returns (flags, ok, pause). When not ok, tau_out holds τ(k-1) (or the stale
+    safe output). pause: the identifier must not learn from this sample (the first one, a
+    re-sync, or a predicted angle).
 
     cfg: the packed options; pv, pa / xv, xa: ESDS stage 1, 2 parameters / states; dp, dz: the
     pack and state (2n, 6) of another differentiator (``differentiator``); ms: misc scalars;
@@ -68,6 +92,8 @@ def sense(cfg, svf_on, pv, pa, xv, xa, dp, dz, ms, wk, svf, q_sensor, ref, tau_o
     flags = 0
     qm, q_prev, cand = wk[W.QM], wk[W.Q_PREV], wk[W.CAND]
     bad = 0
+    detect = cfg[C.STALE_DETECT] != 0.0
+    stale = 0               # 0 a fresh reading, 1 predicted (stale), 2 the safe output
     thr = cfg[C.GLITCH_THRESHOLD]
     finite = True
     outside = False
@@ -84,8 +110,12 @@ def sense(cfg, svf_on, pv, pa, xv, xa, dp, dz, ms, wk, svf, q_sensor, ref, tau_o
         ms[MISC.N_GLITCH] = 0.0
     else:
         quantize_into(q_sensor, cfg[C.ENCODER_RESOLUTION], cfg[C.ENCODER_ROUNDING] != 0.0, qm)
+        if detect and ms[MISC.INIT] != 0.0:
+            stale = _stale_check(cfg, ms, wk, qm, ref)
+        if stale == 2:
+            return _stale_safe_output(cfg, wk, tau_out), False, False
         jump = False
-        if ms[MISC.INIT] != 0.0:
+        if ms[MISC.INIT] != 0.0 and stale == 0:
             for j in range(n):
                 if abs(qm[j] - q_prev[j]) > thr:
                     jump = True
@@ -106,11 +136,25 @@ def sense(cfg, svf_on, pv, pa, xv, xa, dp, dz, ms, wk, svf, q_sensor, ref, tau_o
     if bad != 0:
         for j in range(n):
             tau_out[j] = wk[W.MEM_APPLIED, j]
+        if ms[MISC.STALE] != 0.0:     # a spike, or a thaw not yet accepted: still stale
+            bad |= _STALE | (_STALE_LIMIT if ms[MISC.STALE] == 2.0 else 0)
         return bad, False, False
     ms[MISC.N_GLITCH] = 0.0
+    kind = int(cfg[C.DIFFERENTIATOR])
+    if detect:
+        if stale == 1:
+            flags |= _STALE
+            if ms[MISC.N_STALE] == 0.0 and kind == 0:   # onset: restart on the predicted motion
+                esds_reset(xv, qm, ref[1])
+                esds_reset(xa, ref[1], ref[2])
+        elif ms[MISC.STALE] != 0.0:
+            flags |= _stale_thaw(ms, kind, xv, xa, qm, wk)
+        if stale == 1:
+            ms[MISC.N_STALE] += 1.0
+        else:
+            _stale_fresh(cfg, ms, wk, qm, ref)
     just_started = ms[MISC.INIT] == 0.0
     e, de = wk[W.E], wk[W.DE]
-    kind = int(cfg[C.DIFFERENTIATOR])
     if just_started:
         for j in range(n):
             e[j] = 0.0
@@ -122,6 +166,8 @@ def sense(cfg, svf_on, pv, pa, xv, xa, dp, dz, ms, wk, svf, q_sensor, ref, tau_o
         ms[MISC.INIT] = 1.0
         if svf_on:
             svf_reset(svf[0:n], qm)
+        if detect:
+            _stale_start(ms, wk, qm)
     for j in range(n):
         q_prev[j] = qm[j]
     vel, acc = wk[W.VEL], wk[W.ACC]
@@ -133,7 +179,129 @@ def sense(cfg, svf_on, pv, pa, xv, xa, dp, dz, ms, wk, svf, q_sensor, ref, tau_o
     for j in range(n):
         e[j] = ref[0, j] - qm[j]
         de[j] = ref[1, j] - vel[j]
-    return flags, True, just_started
+    return flags, True, just_started or flags != 0
+
+
+# ---- the stale reading (step 2b): plain scalar code on the rows Q_RAW (the last accepted raw
+# reading), N_SAME (samples since joint j's reading changed), V0 (its count rate then [rad per
+# sample]), SD (the distance it should have moved since [rad]), E0 (its error then [rad])
+
+@njit(inline="always")
+def _stale_check(cfg, ms, wk, qm, ref):
+    """0: a fresh reading; 1: stale, qm ← θ_d - e0 (the prediction); 2: stale past the limit."""
+    n = qm.shape[0]
+    q_raw, nsame, v0, sd, e0 = wk[W.Q_RAW], wk[W.N_SAME], wk[W.V0], wk[W.SD], wk[W.E0]
+    for j in range(n):
+        if qm[j] != q_raw[j]:
+            return 0
+    if ms[MISC.STALE] == 2.0:
+        return 2
+    if ms[MISC.N_SAME] == 0.0:
+        for j in range(n):       # the state the last changed reading left (restored at an onset)
+            for r in range(5):
+                wk[W.SNAP_INTEGRAL + r, j] = wk[_SNAPPED[r], j]
+    if ms[MISC.STALE] == 0.0:
+        if ms[MISC.N_RUN] * cfg[C.SAMPLE_TIME] < cfg[C.STALE_LIMIT]:
+            return 0            # the start transient: armed stale_limit s after a (re)start
+        bound = cfg[C.STALE_COUNTS] * cfg[C.ENCODER_RESOLUTION]
+        over = False
+        for j in range(n):
+            if sd[j] + _stale_motion(cfg, v0[j], ref[1, j], e0[j]) > bound:
+                over = True
+        if not over:
+            return 0            # unchanged, as the motion allows
+        ms[MISC.STALE] = 1.0
+        ms[MISC.N_STALE] = 0.0
+        for j in range(n):       # undo what the unchanged readings before the onset did to the torque
+            for r in range(5):
+                wk[_SNAPPED[r], j] = wk[W.SNAP_INTEGRAL + r, j]
+    if (ms[MISC.N_SAME] + 1.0) * cfg[C.SAMPLE_TIME] > cfg[C.STALE_LIMIT]:
+        ms[MISC.STALE] = 2.0
+        for j in range(n):
+            wk[W.Q_PREV, j] = q_raw[j]      # the thaw is checked against the frozen reading
+        return 2
+    ms[MISC.N_SAME] += 1.0
+    for j in range(n):
+        nsame[j] += 1.0          # so a thaw's count rate is over the whole stretch
+        qm[j] = ref[0, j] - e0[j]
+    return 1
+
+
+@njit(inline="always")
+def _stale_motion(cfg, v0, dqd, e0):
+    """How far [rad] a joint should move in this sample: its count rate v0 [rad per sample] at
+    its last change, at most the commanded |θ̇_d| T, while it follows the command (the same sign,
+    |v0| ≥ ``stale_follow`` |θ̇_d| T, its error e0 then within ``stale_error``); else 0 (at rest,
+    reversing, or not following: a stalled arm)."""
+    cmd = dqd * cfg[C.SAMPLE_TIME]
+    if v0 * cmd <= 0.0 or abs(v0) < cfg[C.STALE_FOLLOW] * abs(cmd) or abs(e0) > cfg[C.STALE_ERROR]:
+        return 0.0
+    return min(abs(v0), abs(cmd))
+
+
+@njit(inline="always")
+def _stale_safe_output(cfg, wk, tau_out):
+    """The safe output past ``stale_limit``: hold τ(k-1), or zero (kept as τ(k-1); also with the
+    brake, which the loop applies on STALE_LIMIT); the flags."""
+    n = tau_out.shape[0]
+    zero = cfg[C.STALE_ACTION] != 0.0
+    for j in range(n):
+        if zero:
+            wk[W.MEM_APPLIED, j] = 0.0
+        tau_out[j] = wk[W.MEM_APPLIED, j]
+    return _STALE | _STALE_LIMIT
+
+
+@njit(inline="always")
+def _stale_fresh(cfg, ms, wk, qm, ref):
+    """An accepted fresh reading: each joint's count rate, distance and error since its change."""
+    n = qm.shape[0]
+    q_raw, nsame, v0, sd, e0 = wk[W.Q_RAW], wk[W.N_SAME], wk[W.V0], wk[W.SD], wk[W.E0]
+    changed = False
+    for j in range(n):
+        if qm[j] != q_raw[j]:
+            changed = True
+            # a count rate needs two changes: none before the first (nsame < 0 since the start)
+            v0[j] = (qm[j] - q_raw[j]) / (nsame[j] + 1.0) if nsame[j] >= 0.0 else 0.0
+            nsame[j] = 0.0
+            sd[j] = 0.0
+            e0[j] = ref[0, j] - qm[j]
+            q_raw[j] = qm[j]
+        else:
+            nsame[j] += 1.0
+            sd[j] += _stale_motion(cfg, v0[j], ref[1, j], e0[j])
+    ms[MISC.N_SAME] = 0.0 if changed else ms[MISC.N_SAME] + 1.0
+    ms[MISC.N_RUN] += 1.0
+
+
+@njit(inline="always")
+def _stale_thaw(ms, kind, xv, xa, qm, wk):
+    """The reading moved again after a stale stretch (accepted): restart the ESDS at it with the
+    predicted velocity and acceleration (riding through), or from rest (after the safe output)."""
+    if ms[MISC.STALE] == 2.0:
+        ms[MISC.INIT] = 0.0
+    elif kind == 0:
+        esds_reset(xv, qm, wk[W.VEL])
+        esds_reset(xa, wk[W.VEL], wk[W.ACC])
+    ms[MISC.STALE] = 0.0
+    ms[MISC.N_STALE] = 0.0
+    return _STALE | _RESYNC
+
+
+@njit(inline="always")
+def _stale_start(ms, wk, qm):
+    """Start (and restart): the reading as the last change, at rest."""
+    n = qm.shape[0]
+    for j in range(n):
+        wk[W.Q_RAW, j] = qm[j]
+        wk[W.N_SAME, j] = _NO_CHANGE_YET
+        wk[W.V0, j] = 0.0
+        wk[W.SD, j] = 0.0
+        wk[W.E0, j] = 0.0
+    ms[MISC.STALE] = 0.0
+    ms[MISC.N_STALE] = 0.0
+    ms[MISC.N_SAME] = 0.0
+    ms[MISC.N_RUN] = 0.0
 
 
 @njit

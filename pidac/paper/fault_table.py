@@ -20,8 +20,9 @@ once. For every run the table reports
 
 Runs longer than 2000 s (10⁶ samples) log, and so measure the error on, every k-th sample only
 (k = ⌈samples / 10⁶⌉); divergence is detected at every sample regardless.
-Fault onsets scale with the run: the freeze starts at min(5 s, 0.4·t_end), the payload is
-released at the base scenario's change time if it lies inside the run, else at t_end/2.
+Fault onsets scale with the run: the freezes start at ``freeze_start`` (default min(5 s,
+0.4·t_end)), the payload is released at the base scenario's change time if it lies inside the
+run, else at t_end/2.
 A NaN sensor reading is not expressible as a scenario option (scenario numbers are finite);
 the absurd-glitch fault (±100 rad spikes) stands in for it here, and ``tests/test_safety.py``
 feeds NaN and inf to the controller step directly.
@@ -63,7 +64,11 @@ FAULTS = [
     Fault("spikes-0.05rad", "encoder spikes of ±0.05 rad, p = 1 % (below the 0.2 rad glitch threshold)", None),
     Fault("glitch-100rad", "absurd encoder readings: spikes of ±100 rad, p = 0.2 %", "glitch"),
     Fault("frozen-3-samples", "encoder frozen for 3 samples (6 ms)", None),
-    Fault("frozen-0.1s", "encoder frozen for 0.1 s", None),
+    Fault("frozen-0.05s", "encoder frozen for 0.05 s", "stale"),
+    Fault("frozen-0.1s", "encoder frozen for 0.1 s", "stale"),
+    Fault("frozen-0.3s", "encoder frozen for 0.3 s (the default stale_limit)", "stale"),
+    Fault("frozen-1s", "encoder frozen for 1 s (past stale_limit: the safe output)", "stale_limit"),
+    Fault("repeated-frame-5%", "the previous reading again (a repeated frame), p = 5 % per sample", None),
     Fault("dropped-1%", "1 % of the controller samples dropped (actuator holds)", "dropped_sample"),
     Fault("dropped-5%", "5 % of the controller samples dropped", "dropped_sample"),
     Fault("jitter-20%", "sample-time jitter, uniform ±20 % of T", None),
@@ -77,10 +82,18 @@ FAULTS = [
 _BY_NAME = {f.name: f for f in FAULTS}
 
 
-def fault_scenario(base: Scenario, fault: str, t_end: float) -> Scenario:
-    """``base`` with ``fault`` applied (validated), for a run of ``t_end`` s."""
+def _freeze(t_f: float, seconds: float, dt: float) -> dict:
+    """A freeze of ``seconds`` from the sample at t_f (the window is centred between samples)."""
+    return {"faults": {"freeze_start": t_f - 0.5 * dt, "freeze_end": t_f + seconds - 0.5 * dt}}
+
+
+def fault_scenario(base: Scenario, fault: str, t_end: float, freeze_start: float | None = None) -> Scenario:
+    """``base`` with ``fault`` applied (validated), for a run of ``t_end`` s; the freezes start at
+    ``freeze_start`` [s] (default min(5 s, 0.4·t_end))."""
     dt = base.simulation.dt
-    t_f = min(5.0, 0.4 * t_end)
+    t_f = min(5.0, 0.4 * t_end) if freeze_start is None else float(freeze_start)
+    if not (math.isfinite(t_f) and 0.5 * dt <= t_f < t_end):
+        raise ValueError(f"freeze_start must be in [{0.5 * dt:g}, t_end = {t_end:g}) s, got {freeze_start!r}")
     t_ch = base.t_change if (base.t_change is not None and base.t_change < t_end) else 0.5 * t_end
     ov = {
         "none": {},
@@ -90,7 +103,11 @@ def fault_scenario(base: Scenario, fault: str, t_end: float) -> Scenario:
         "spikes-0.05rad": {"faults": {"spike_prob": 0.01, "spike_mag": 0.05}},
         "glitch-100rad": {"faults": {"spike_prob": 0.002, "spike_mag": 100.0}},
         "frozen-3-samples": {"faults": {"freeze_start": t_f - 0.5 * dt, "freeze_end": t_f + 2.5 * dt}},
-        "frozen-0.1s": {"faults": {"freeze_start": t_f - 0.5 * dt, "freeze_end": t_f + 0.1 - 0.5 * dt}},
+        "frozen-0.05s": _freeze(t_f, 0.05, dt),
+        "frozen-0.1s": _freeze(t_f, 0.1, dt),
+        "frozen-0.3s": _freeze(t_f, 0.3, dt),
+        "frozen-1s": _freeze(t_f, 1.0, dt),
+        "repeated-frame-5%": {"faults": {"repeat_prob": 0.05}},
         "dropped-1%": {"faults": {"drop_prob": 0.01}},
         "dropped-5%": {"faults": {"drop_prob": 0.05}},
         "jitter-20%": {"faults": {"jitter": 0.2}},
@@ -118,10 +135,11 @@ def _run(sc: Scenario, seed: int) -> dict:
 
 
 def fault_rows(t_end: float = 15.0, seeds: int = 3, *, controllers=None, faults=None,
-               scenarios=None) -> list[dict]:
+               scenarios=None, freeze_start: float | None = None) -> list[dict]:
     """One row per (controller, fault): see the module docstring for the columns.
 
-    ``scenarios``: {label: scenario name or path} to run instead of the three paper controllers."""
+    ``scenarios``: {label: scenario name or path} to run instead of the three paper controllers;
+    ``freeze_start``: when the freezes start [s] (default min(5 s, 0.4·t_end))."""
     if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
         raise ValueError(f"t_end must be a finite number > 0, got {t_end!r}")
     if not (isinstance(seeds, int) and seeds >= 1):
@@ -139,7 +157,7 @@ def fault_rows(t_end: float = 15.0, seeds: int = 3, *, controllers=None, faults=
         ref = None
         for name in names:
             f = _BY_NAME[name]
-            sc = fault_scenario(base, name, t_end)
+            sc = fault_scenario(base, name, t_end, freeze_start)
             random = sc.faults.any_random() or sc.simulation.initial_perturbation > 0
             seed_list = list(range(seeds)) if random else [0]
             runs = [_run(sc, s) for s in seed_list]
@@ -198,12 +216,14 @@ def markdown_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def _intro(t_end: float, seeds: int, scenarios=None) -> list[str]:
+def _intro(t_end: float, seeds: int, scenarios=None, freeze_start: float | None = None) -> list[str]:
     which = CONTROLLERS if scenarios is None else scenarios
+    t_f = min(5.0, 0.4 * t_end) if freeze_start is None else freeze_start
     return [
         f"Every fault under every controller; runs of {t_end:g} s on the scenarios "
         f"({', '.join(f'{c}: {s}' for c, s in which.items())}). Random faults: worst of "
-        f"{seeds} seed(s) (simulation.seed = 0..{seeds - 1}); deterministic faults: one run.",
+        f"{seeds} seed(s) (simulation.seed = 0..{seeds - 1}); deterministic faults: one run. "
+        f"The freezes start at {t_f:g} s.",
         "",
         f"*bound kept*: no divergence and max |e| (true angles) ≤ {BOUND_FACTOR:g} × the no-fault run's "
         "max |e| on both joints, in every seed. *flags raised (new)*: controller fault flags not "
@@ -220,20 +240,23 @@ def fault_report(t_end: float | None = None, seeds: int = 3) -> dict:
     return {"markdown": "\n".join(md), "rows": rows, "claims": []}
 
 
-def fault_table(out: str | Path, t_end: float = 15.0, seeds: int = 3, scenarios=None) -> Path:
+def fault_table(out: str | Path, t_end: float = 15.0, seeds: int = 3, scenarios=None,
+                freeze_start: float | None = None) -> Path:
     """Run the table and write ``out/faults.md`` and ``out/faults.json`` (atomically);
-    ``scenarios`` as :func:`fault_rows`."""
+    ``scenarios``, ``freeze_start`` as :func:`fault_rows`."""
     from ..sim.output import atomic_dir, check_writable, to_json
     out = check_writable(out)
     if scenarios is not None:
         for name in scenarios:           # each checked before anything runs
             load_scenario(name)
         scenarios = {str(name): str(name) for name in scenarios}
-    rows = fault_rows(t_end=t_end, seeds=seeds, scenarios=scenarios)
-    lines = ["# Fault table", ""] + _intro(t_end, seeds, scenarios) + [markdown_table(rows), "", "Fault definitions:", ""]
+    rows = fault_rows(t_end=t_end, seeds=seeds, scenarios=scenarios, freeze_start=freeze_start)
+    lines = ["# Fault table", ""] + _intro(t_end, seeds, scenarios, freeze_start) + [
+        markdown_table(rows), "", "Fault definitions:", ""]
     lines += [f"- `{f.name}`: {f.description}" for f in FAULTS]
     with atomic_dir(out) as tmp:
         (tmp / "faults.md").write_text("\n".join(lines) + "\n")
         (tmp / "faults.json").write_text(to_json({"t_end": t_end, "seeds": seeds, "bound_factor": BOUND_FACTOR,
+                                                  "freeze_start": freeze_start,
                                                   "controllers": CONTROLLERS, "rows": rows}) + "\n")
     return Path(out) / "faults.md"

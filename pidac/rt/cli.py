@@ -96,7 +96,7 @@ def add_parser(sub) -> None:
     c.add_argument("--lead", type=_num("--lead", 0, 10000), default=150.0, metavar="US",
                    help="lock the phase so readings arrive this long before the sample's time "
                         "[µs] (default 150)")
-    for k, d in (("timeout", "brake"), ("loss", "brake"), ("fault", "brake")):
+    for k, d in (("timeout", "brake"), ("loss", "brake"), ("fault", "brake"), ("stale", "brake")):
         c.add_argument(f"--on-{k}", choices=["hold", "zero", "brake"], default=d,
                        help=f"safe-stop action on {k} (default {d})")
     c.add_argument("--loss-limit", type=_num("--loss-limit", 0, 100), default=2.0, metavar="PCT",
@@ -160,7 +160,7 @@ def _control(a) -> int:
         loop=LoopOptions(busy_ns=int(a.busy_wait * 1e3), window_ns=int(a.window * 1e3),
                          lead_ns=int(a.lead * 1e3)),
         policy=SafeStopPolicy(on_timeout=a.on_timeout, on_loss=a.on_loss, on_fault=a.on_fault,
-                              loss_limit=a.loss_limit / 100))
+                              on_stale=a.on_stale, loss_limit=a.loss_limit / 100))
     try:
         r = run_control(a.scenario, a.connect[0], a.connect[1], a.out, opts)
     except NoServer as e:

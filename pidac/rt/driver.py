@@ -26,7 +26,11 @@ The :class:`Supervisor` applies a :class:`SafeStopPolicy` every sample. It acts 
   diverge within about 50 samples, hence also the burst limit of 3 in 50;
 - a non-finite torque from the controller: ``on_nonfinite`` (hold the last finite torque);
 - the controller's input-fault flags (:data:`INPUT_FAULTS`) raised on
-  ``fault_samples`` consecutive samples: ``on_fault`` (brake).
+  ``fault_samples`` consecutive samples: ``on_fault`` (brake). ``STALE`` is left out of that
+  count by default: the controller rides through a stale reading itself (it predicts the angle,
+  :mod:`pidac.control.phases`);
+- the controller's ``STALE_LIMIT`` (a reading unchanged for longer than its ``stale_limit``):
+  ``on_stale`` (brake) at once.
 
 A stop other than a single-sample hold puts the loop in the safe state; it resumes, with the
 controller reset (its memory is stale), after ``resume_samples`` consecutive fresh readings
@@ -46,7 +50,9 @@ from .. import Flag
 
 #: the controller's flags that mean a bad reading or a bad torque (not saturation, resets or the
 #: M̂ fallback), from the public :class:`pidac.Flag`
-INPUT_FAULTS = Flag.NONFINITE_INPUT | Flag.GLITCH | Flag.NONFINITE_OUTPUT | Flag.DROPPED_SAMPLE | Flag.RESYNC
+INPUT_FAULTS = (Flag.NONFINITE_INPUT | Flag.GLITCH | Flag.NONFINITE_OUTPUT | Flag.DROPPED_SAMPLE | Flag.RESYNC
+                | Flag.STALE | Flag.STALE_LIMIT)
+_STALE_LIMIT = int(Flag.STALE_LIMIT)
 
 
 def describe_flags(flags: int) -> list[str]:
@@ -92,19 +98,20 @@ class SafeStopPolicy:
     on_loss: str = "brake"
     on_nonfinite: str = "hold"
     on_fault: str = "brake"
+    on_stale: str = "brake"            # the controller's STALE_LIMIT
     timeout: float = 0.02              # s without a fresh reading
     loss_window: int = 250             # samples
     loss_limit: float = 0.02           # fraction of the window
     burst_window: int = 50             # samples
     burst_limit: int = 3               # losses in the burst window
     fault_samples: int = 25            # consecutive samples with input-fault flags
-    fault_mask: int = int(INPUT_FAULTS)
+    fault_mask: int = int(INPUT_FAULTS & ~(Flag.STALE | Flag.STALE_LIMIT))
     resume_samples: int = 50           # consecutive fresh readings before resuming
     resume_max: int = 5000             # the longest wait after repeated stops [samples]
 
     def __post_init__(self):
         """Reject unknown actions and out-of-range limits (one-line ValueError)."""
-        for k in ("on_lost", "on_timeout", "on_loss", "on_nonfinite", "on_fault"):
+        for k in ("on_lost", "on_timeout", "on_loss", "on_nonfinite", "on_fault", "on_stale"):
             if getattr(self, k) not in _ACTIONS:
                 raise ValueError(f"safe-stop {k} must be one of {sorted(_ACTIONS)}, got {getattr(self, k)!r}")
         if not (math.isfinite(self.timeout) and self.timeout > 0):
@@ -203,6 +210,9 @@ class Supervisor:
             if p.on_nonfinite != "hold":
                 self._stop("non-finite command", p.on_nonfinite)
             return _ACTIONS[p.on_nonfinite]
+        if int(flags) & _STALE_LIMIT:
+            self._stop("stale reading past the controller's stale_limit", p.on_stale)
+            return self._action
         if int(flags) & p.fault_mask:
             self._fault_run += 1
             if self._fault_run >= p.fault_samples:

@@ -31,7 +31,7 @@ import numpy as np
 
 from .._jit import njit
 from ..blocks.reference import reference_into
-from ..control.layout import PS, W
+from ..control.layout import PS, C, W
 from ..flags import Flag
 from ..control.paper_step import paper_step_arrays
 from ..plants.native import clip_torque, rk4_advance
@@ -39,6 +39,8 @@ from .faults import MAX_DELAY, actuator_delay, jitter_interval, sensor_read
 from .monitor import monitor_nonfinite, monitor_sample
 
 _DROPPED = int(Flag.DROPPED_SAMPLE)
+_STALE_LIMIT = int(Flag.STALE_LIMIT)
+_BRAKE = 2.0                      # the code of controller.stale_action = "brake"
 
 __all__ = ["LoopState", "Logs", "new_loop_state", "new_logs", "run_compiled", "run_python"]
 
@@ -130,7 +132,11 @@ def run_compiled(P, S, L, rp, rtab, fp, rnd, ev_t, ev_sigma, arm, lim, fmode, ep
         if k % stride == 0:
             _log(logs, k // stride, t, x, L.ref, L.tau, sigma, flags)
         bad = monitor_sample(mon, k, flags, L.ref, x, L.tau, sigma, Pc) if checks else False
-        rk4_advance(J, arm, fmode, eps, x, L.tau[0], L.tau[1], jitter_interval(k, dt, fp, rnd) / nsub, nsub)
+        if flags & _STALE_LIMIT and cfg[C.STALE_ACTION] == _BRAKE:
+            for j in range(n):
+                x[n + j] = 0.0                             # the brake holds the arm where it is
+        else:
+            rk4_advance(J, arm, fmode, eps, x, L.tau[0], L.tau[1], jitter_interval(k, dt, fp, rnd) / nsub, nsub)
         finite = True
         for i in range(2 * n):
             if not math.isfinite(x[i]):
@@ -154,6 +160,7 @@ def run_python(plant, ctl, L: LoopState, fp, rnd, events, k0: int, k1: int, dt: 
     """
     S = ctl.state
     ev = L.ipos
+    brake = getattr(ctl.config, "stale_action", None) == "brake"
 
     def truth():
         m = plant.true_model
@@ -178,7 +185,11 @@ def run_python(plant, ctl, L: LoopState, fp, rnd, events, k0: int, k1: int, dt: 
             flags = ctl.step_with_reference(L.qs, t, L.ref, L.cmd)
         L.last_cmd[:] = L.cmd
         actuator_delay(fp, L.ring, ev[0:1], L.cmd, L.tau)
-        applied = np.asarray(plant.step(L.tau), dtype=float)
+        if flags & _STALE_LIMIT and brake:
+            plant.reset(plant.q, np.zeros(len(L.tau)), getattr(plant, "t", t) + dt)   # the arm braked
+            applied = np.zeros(len(L.tau))
+        else:
+            applied = np.asarray(plant.step(L.tau), dtype=float)
         if k % stride == 0:
             _log(logs, k // stride, t, q, L.ref, applied, S.sigma, flags)
         for obs in observers:
