@@ -98,6 +98,8 @@ def _rows(r: dict, quick: bool) -> list[dict]:
                  f"copy/out= {b['ratio_python_over_stepper']:.2f}x"),
             _row("controller step, inside the loop (+ref)", b["step_loop_us"], "µs", "<= 1 µs",
                  judge(b["step_loop_us"] <= 1.0), "fits 2 ms", f"{b['budget_fraction_loop'] * 100:.3f} % of T"),
+            _row("controller step in the loop, stale check off", b["step_loop_no_stale_us"], "µs", None, None,
+                 None, f"with/without the check {b['ratio_stale_check']:.3f}x"),
         ]
     if "bench_loop" in r:
         b = r["bench_loop"]

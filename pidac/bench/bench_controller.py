@@ -8,6 +8,8 @@ Side by side in one run, on the angles of a real closed-loop run of ``fig8-pidac
 - ``step_stepper``: ``Controller.step(q, t, out=buf)`` (no allocation: the 2 ms-loop use);
 - ``step_loop``: :func:`pidac.control.paper_step.paper_step_arrays` inside a compiled loop, per sample,
   the reference θ_d, θ̇_d, θ̈_d evaluated each sample as in the closed loop.
+- ``step_loop_no_stale``: the same with the stale-reading check off (``stale_detect = false``): the
+  check's cost per sample is ``ratio_stale_check`` (with / without, same run, interleaved).
 
 Run standalone: ``python -m pidac.bench.bench_controller [--quick] [--json FILE]``.
 """
@@ -65,6 +67,8 @@ def measure(quick: bool = False) -> dict:
     pool_py = [pidac.Controller.from_scenario(sc) for _ in range(reps + 1)]
     pool_out = [pidac.Controller.from_scenario(sc) for _ in range(reps + 1)]
     pool_loop = [pidac.Controller.from_scenario(sc) for _ in range(reps + 1)]
+    sc_off = sc.with_(controller={"stale_detect": False})
+    pool_off = [pidac.Controller.from_scenario(sc_off) for _ in range(reps + 1)]
 
     def py_steps():
         step = pool_py.pop().step
@@ -81,19 +85,25 @@ def measure(quick: bool = False) -> dict:
         c = pool_loop.pop()
         replay(c.params, c.state, c._rp, c._rtab, q, dt)
 
+    def loop_off_steps():
+        c = pool_off.pop()
+        replay(c.params, c.state, c._rp, c._rtab, q, dt)
+
     r = interleaved({"step_python": (py_steps, m), "step_stepper": (out_steps, m),
-                     "step_loop": (loop_steps, n)}, reps)
+                     "step_loop": (loop_steps, n), "step_loop_no_stale": (loop_off_steps, n)}, reps)
     us = lambda s: s * 1e6  # noqa: E731
     out = {
         "step_python_us": us(r["step_python"]["median"]),
         "step_stepper_us": us(r["step_stepper"]["median"]),
         "step_loop_us": us(r["step_loop"]["median"]),
         "step_loop_p10_p90_us": [us(r["step_loop"]["p10"]), us(r["step_loop"]["p90"])],
+        "step_loop_no_stale_us": us(r["step_loop_no_stale"]["median"]),
         "sample_period_us": PAPER["sample_period_us"], "samples": n, "repetitions": reps,
     }
     out["budget_fraction_python"] = out["step_python_us"] / PAPER["sample_period_us"]
     out["budget_fraction_loop"] = out["step_loop_us"] / PAPER["sample_period_us"]
     out["ratio_python_over_stepper"] = ratio(out["step_python_us"], out["step_stepper_us"])
+    out["ratio_stale_check"] = ratio(out["step_loop_us"], out["step_loop_no_stale_us"])
     out["ratio_period_over_stepper"] = ratio(PAPER["sample_period_us"], out["step_stepper_us"])
     return out
 

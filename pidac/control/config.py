@@ -114,9 +114,10 @@ class ControllerConfig:
     stale_detect: bool = param(True, doc="flag a reading that has not changed on any joint for longer "
                                "than the motion allows (STALE), predict the angle θ_d - e0 meanwhile and "
                                "pause the identifier (not in the paper; pidac.control.phases)")
-    stale_counts: float = param(3.0, doc="stale once a joint should have moved this many encoder counts "
+    stale_counts: float = param(5.0, doc="stale once a joint should have moved this many encoder counts "
                                 "(at min(its count rate at its last change, |θ̇_d|), see stale_follow) since "
-                                "its reading last changed (not in the paper)", unit="counts", gt=0, le=1e6)
+                                "its reading last changed; 5: with 2 mrad of noise (1.3 counts) 3 counts flagged noisy readings "
+                                "(not in the paper)", unit="counts", gt=0, le=1e6)
     stale_follow: float = param(0.5, doc="a joint counts towards stale_counts only while it follows the "
                                 "command: its count rate of the sign of θ̇_d and at least this fraction of "
                                 "|θ̇_d| (not in the paper)", ge=0, le=1)
