@@ -62,8 +62,25 @@ def blas_kernel() -> str | None:
     return None
 
 
+def c_compiler() -> str | None:
+    """The C compiler the generated model code is built with and its version, or None."""
+    import subprocess
+
+    from ..codegen.build import find_compiler
+    cc = find_compiler()
+    if cc is None:
+        return None
+    try:
+        out = subprocess.run([cc, "-dumpfullversion", "-dumpversion"], capture_output=True, text=True,
+                             timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        out = "?"
+    return f"{os.path.basename(cc)} {out}"
+
+
 def environment() -> dict:
-    """Python, the pinned packages' versions, the machine, its CPU features and BLAS kernel."""
+    """Python, the pinned packages' versions, the machine, its CPU features, BLAS kernel and C
+    compiler."""
     return {
         "python": platform.python_version(),
         "machine": platform.machine(),
@@ -72,6 +89,7 @@ def environment() -> dict:
         "cpu_features": cpu_features(),
         "blas_kernel": blas_kernel(),
         "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
+        "c_compiler": c_compiler(),
     }
 
 
@@ -98,5 +116,6 @@ def environment_markdown(env: dict | None = None) -> str:
         f"- Python {env['python']} on {env['system']} {env['machine']}",
         f"- packages: {pk}",
         f"- CPU features (NumPy): {', '.join(env['cpu_features'])}",
+        f"- C compiler (generated model code): {env.get('c_compiler') or 'none'}",
         f"- BLAS kernel: {env['blas_kernel'] or 'unknown'}"
         + (f" (OPENBLAS_CORETYPE={env['OPENBLAS_CORETYPE']})" if env["OPENBLAS_CORETYPE"] else ""), ""])

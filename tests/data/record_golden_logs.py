@@ -27,7 +27,7 @@ def depends_on(name: str) -> list[str]:
     if sc.simulation.plant == "mujoco":
         deps.append("mujoco")
     if type(sc.arm).__name__ == "UrdfArm":
-        deps += ["pin", "example-robot-data"]
+        deps += ["pin", "example-robot-data", "casadi", "c_compiler"]   # the generated model code
     return deps
 
 
@@ -42,7 +42,7 @@ def main() -> int:
     env = environment()
     names = sorted(pidac.builtin_names())
     pool = ProcessPoolExecutor(max_workers=os.cpu_count() or 1, mp_context=get_context("spawn"))
-    data = {"environment": {k: env[k] for k in ("python", "machine", "packages")}
+    data = {"environment": {k: env[k] for k in ("python", "machine", "packages", "c_compiler")}
             | {"avx512": "AVX512F" in env["cpu_features"]},
             "scenarios": dict(zip(names, pool.map(record, names)))}
     pool.shutdown()

@@ -5,7 +5,7 @@ tests/data/golden_logs.json (written by tests/data/record_golden_logs.py) holds,
 scenario, the SHA-256 of its logged θ, τ, fault flags and σ̂ over the full run, its length, whether
 it diverged and its RMS and max error per joint; and the environment the digests hold for: the
 versions of the packages that can change a log's bits (``pidac.sim.provenance.PINNED``, pinned by
-constraints.txt), the machine architecture and whether the CPU has AVX-512 (NumPy dispatches its
+constraints.txt), the C compiler of the URDF arms' generated model code, the machine architecture and whether the CPU has AVX-512 (NumPy dispatches its
 float64 transcendental functions by CPU: SVML on AVX-512).
 
 - Same environment: the digest must match exactly. The loop uses no BLAS (``pidac.fixed_la``,
@@ -38,8 +38,8 @@ def _differences(names: list[str]) -> list[str]:
     """What differs from the recording among ``names`` (the packages a scenario depends on), the
     machine architecture and AVX-512."""
     env, rec = environment(), GOLDEN["environment"]
-    diff = [f"{k} {env['packages'].get(k)} (recorded {rec['packages'].get(k)})" for k in names
-            if env["packages"].get(k) != rec["packages"].get(k)]
+    now, then = dict(env["packages"], c_compiler=env["c_compiler"]), dict(rec["packages"], c_compiler=rec["c_compiler"])
+    diff = [f"{k} {now.get(k)} (recorded {then.get(k)})" for k in names if now.get(k) != then.get(k)]
     if env["machine"] != rec["machine"]:
         diff.append(f"machine {env['machine']} (recorded {rec['machine']})")
     if ("AVX512F" in env["cpu_features"]) != rec["avx512"]:
