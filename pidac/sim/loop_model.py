@@ -13,12 +13,12 @@ import math
 
 from .._jit import njit
 from ..blocks.reference import reference_into
-from ..control.layout import PS, W
+from ..control.layout import PS, C, W
 from ..control.model_step import model_step_arrays
 from ..flags import Flag
 from ..plants.compiled_urdf import clip_torque_n, urdf_rk4_advance
 from .faults import actuator_delay, jitter_interval, sensor_read
-from .loop import _log
+from .loop import _BRAKE, _STALE_LIMIT, _log
 from .monitor import monitor_nonfinite, monitor_sample
 
 __all__ = ["run_compiled_model"]
@@ -64,8 +64,12 @@ def run_compiled_model(P, S, L, rp, rtab, fp, rnd, ev_t, ev_sigma, ev_mp, arm_tr
         if k % stride == 0:
             _log(logs, k // stride, t, x, L.ref, L.tau, sigma, flags)
         bad = monitor_sample(mon, k, flags, L.ref, x, L.tau, sigma, Pc) if checks else False
-        urdf_rk4_advance(fd, x, L.tau, ev_mp[ev[1]], fv, fc, fmode, eps, jitter_interval(k, dt, fp, rnd) / nsub,
-                         nsub, pwk)
+        if flags & _STALE_LIMIT and cfg[C.STALE_ACTION] == _BRAKE:
+            for j in range(n):
+                x[n + j] = 0.0                             # the brake holds the arm where it is
+        else:
+            urdf_rk4_advance(fd, x, L.tau, ev_mp[ev[1]], fv, fc, fmode, eps, jitter_interval(k, dt, fp, rnd) / nsub,
+                             nsub, pwk)
         finite = True
         for i in range(2 * n):
             if not math.isfinite(x[i]):
