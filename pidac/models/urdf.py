@@ -15,7 +15,11 @@ Fixed joints merge their child links into the parent body (Pinocchio's parser), 
 n actuated joints carries one body of 10 inertial parameters. ``locked_joints`` are fixed at
 the given position (0 when given by name only) with ``pinocchio.buildReducedModel``.
 
-Bad input raises :class:`UrdfError` (a ValueError) with a one-line message.
+Bad input raises :class:`UrdfError` (a ValueError) with a one-line message, and nothing else is
+printed (urdfdom's own messages on stderr are silenced). Checked besides the XML: masses finite
+and >= 0; each rotational inertia zero (a point mass) or positive definite with principal
+moments obeying the triangle inequality; one root link; a serial chain after locking (each
+actuated joint the child of the one before); the payload frame and locked joints exist.
 
 Use::
 
@@ -33,8 +37,10 @@ Use::
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import sys
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 
@@ -74,26 +80,85 @@ def _read(path) -> tuple[str, ET.Element]:
     return text, root
 
 
+def _number(v) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
 def _check_inertials(root: ET.Element, path) -> None:
-    """Every link's mass finite and >= 0, every inertia entry finite."""
+    """Every link's mass finite and >= 0; every rotational inertia finite and physical: zero (a
+    point mass or a massless frame) or positive definite with principal moments obeying the
+    triangle inequality I_1 <= I_2 + I_3 (relative tolerance 1e-9)."""
     for link in root.iter("link"):
         name = link.get("name", "?")
         for mass in link.iter("mass"):
-            try:
-                m = float(mass.get("value", "nan"))
-            except ValueError:
-                m = math.nan
+            m = _number(mass.get("value", "nan"))
             if not (math.isfinite(m) and m >= 0.0):
                 raise UrdfError(f"URDF {path}: link '{name}' has mass {mass.get('value')!r}; "
                                 f"a mass must be finite and >= 0")
         for inertia in link.iter("inertia"):
             for k, v in inertia.attrib.items():
-                try:
-                    ok = math.isfinite(float(v))
-                except ValueError:
-                    ok = False
-                if not ok:
+                if not math.isfinite(_number(v)):
                     raise UrdfError(f"URDF {path}: link '{name}' has inertia {k}={v!r}")
+            g = lambda k: _number(inertia.get(k, "0"))    # noqa: E731
+            ev = np.linalg.eigvalsh(np.array([[g("ixx"), g("ixy"), g("ixz")], [g("ixy"), g("iyy"), g("iyz")],
+                                              [g("ixz"), g("iyz"), g("izz")]]))
+            if not np.any(ev):
+                continue
+            tol = 1e-9 * float(np.max(np.abs(ev)))
+            if ev[0] <= 0.0:
+                raise UrdfError(f"URDF {path}: link '{name}' has an inertia that is not positive definite "
+                                f"(principal moments {', '.join(f'{e:.4g}' for e in ev)} kg m²)")
+            if ev[2] > ev[0] + ev[1] + tol:
+                raise UrdfError(f"URDF {path}: link '{name}' has an inertia that breaks the triangle "
+                                f"inequality ({ev[2]:.4g} > {ev[0]:.4g} + {ev[1]:.4g} kg m²)")
+
+
+def _check_tree(root: ET.Element, path) -> None:
+    """One root link, and every link the child of at most one joint (urdfdom's own message for
+    these is two lines on stderr)."""
+    links = [lk.get("name") for lk in root.findall("link")]
+    parent_of: dict = {}
+    for j in root.findall("joint"):      # top-level joints (a <transmission> names joints too)
+        c = j.find("child")
+        child = None if c is None else c.get("link")
+        if child in parent_of:
+            raise UrdfError(f"URDF {path}: link '{child}' is the child of two joints ('{parent_of[child]}', "
+                            f"'{j.get('name')}'): not a tree")
+        parent_of[child] = j.get("name")
+    roots = [lk for lk in links if lk not in parent_of]
+    if len(roots) > 1:
+        raise UrdfError(f"URDF {path} has {len(roots)} root links ({', '.join(roots[:4])}"
+                        f"{', ...' if len(roots) > 4 else ''}): not a serial chain")
+
+
+def _check_chain(model, path) -> None:
+    """Each actuated joint hangs from the one before it (Pinocchio numbers a tree depth first)."""
+    for i in range(2, model.njoints):
+        if model.parents[i] != i - 1:
+            raise UrdfError(f"URDF {path}: joints '{model.names[i - 1]}' and '{model.names[i]}' are on "
+                            f"different branches: not a serial chain (lock the joints of all but one branch)")
+
+
+@contextlib.contextmanager
+def _quiet_stderr():
+    """File descriptor 2 sent to /dev/null (urdfdom writes its parse errors there from C++)."""
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):     # stderr replaced (e.g. captured by a test)
+        fd = 2
+    sys.stderr.flush()
+    saved = os.dup(fd)
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, fd)
+        yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+        os.close(null)
 
 
 def _continuous_to_revolute(root: ET.Element) -> list[str | None]:
@@ -116,7 +181,8 @@ def _continuous_to_revolute(root: ET.Element) -> list[str | None]:
 
 def _build(pin, root: ET.Element, path):
     try:
-        return pin.buildModelFromXML(ET.tostring(root, encoding="unicode"))
+        with _quiet_stderr():
+            return pin.buildModelFromXML(ET.tostring(root, encoding="unicode"))
     except (ValueError, RuntimeError) as exc:
         raise UrdfError(f"malformed URDF {path}: {str(exc).splitlines()[0]}") from None
 
@@ -190,6 +256,7 @@ def from_urdf(path, *, payload_frame: str | None = None, payload_mass: float = 0
     path = os.path.abspath(os.fspath(path))
     _, root = _read(path)
     _check_inertials(root, path)
+    _check_tree(root, path)
     mimic = {j.get("name") for j in root.iter("joint") if j.find("mimic") is not None}
     continuous = _continuous_to_revolute(root)
     full = _build(pin, root, path)
@@ -200,6 +267,7 @@ def from_urdf(path, *, payload_frame: str | None = None, payload_mass: float = 0
         if model.joints[i].nq != 1 or model.joints[i].nv != 1:
             raise UrdfError(f"URDF {path}: joint '{model.names[i]}' ({model.joints[i].shortname()}) "
                             f"is not a 1-DoF revolute/prismatic joint")
+    _check_chain(model, path)
     for i, name in enumerate(model.names[1:]):
         if name in continuous:
             model.lowerPositionLimit[i] = -math.inf

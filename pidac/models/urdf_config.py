@@ -26,7 +26,7 @@ import numpy as np
 
 from ..params import check, param
 
-__all__ = ["ROBOT_CHOICES", "UrdfArmConfig", "check_reference_limits", "urdf_model"]
+__all__ = ["ROBOT_CHOICES", "UrdfArmConfig", "check_posture", "check_reference_limits", "urdf_model"]
 
 ROBOT_CHOICES = ("", "ur5", "panda", "paper")
 
@@ -112,3 +112,14 @@ def check_reference_limits(model, q_d, dq_d, what: str = "reference") -> None:
         if vmax[j] > vel[j]:
             raise ValueError(f"{tag} moves at {vmax[j]:.4g} rad/s, above its URDF velocity limit "
                              f"{vel[j]:.4g} rad/s")
+
+
+def check_posture(model, q, what: str = "simulation.initial_angle") -> None:
+    """ValueError (one line) if posture q (n,) [rad or m] lies outside the URDF's position limits
+    (the first joint outside is named)."""
+    lim = model.position_limits
+    names = getattr(model, "joint_names", tuple(f"joint{j + 1}" for j in range(model.n)))
+    for j, v in enumerate(q):
+        if not lim[j, 0] <= v <= lim[j, 1]:
+            raise ValueError(f"{what}: joint {j + 1} ({names[j]}) at {v:.4g} rad is outside its URDF limits "
+                             f"[{lim[j, 0]:.4g}, {lim[j, 1]:.4g}] rad")

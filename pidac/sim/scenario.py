@@ -30,7 +30,7 @@ from pydantic import (BaseModel, ConfigDict, Discriminator, Field, PrivateAttr, 
 from ..blocks.reference import ReferenceConfig
 from ..control.config import ControllerConfig
 from ..models.paper_arm import ArmParams
-from ..models.urdf_config import UrdfArmConfig, check_reference_limits, urdf_model
+from ..models.urdf_config import UrdfArmConfig, check_posture, check_reference_limits, urdf_model
 from .faults import FaultConfig
 from .schema import section_model
 
@@ -59,7 +59,8 @@ class Simulation(_M):
     friction_eps: float = Field(1e-3, gt=0, le=1.0, description="ε of tanh(θ̇/ε) [rad/s]")
     mujoco_integrator: Literal["RK4", "Euler", "implicitfast"] = "RK4"
     bound: float = Field(2 * math.pi, gt=0, description="|θ| past this [rad] counts as divergence")
-    initial_angle: tuple[float, ...] = Field((0.0, 0.0), description="θ(0) per joint [rad]")
+    initial_angle: tuple[float, ...] = Field((0.0, 0.0), description="θ(0) per joint [rad]; when not "
+                                             "given, n zeros for an arm of n joints")
     initial_perturbation: float = Field(0.0, ge=0, le=0.1, description="seeded uniform start offset [rad]")
     seed: int = Field(0, ge=0)
     log_stride: int = Field(1, ge=1)
@@ -150,6 +151,10 @@ class Scenario(_M):
                 raise ValueError(f"model: {msg}" if loc == "(top level)" else f"model.{loc}: {_msg(errs[0])}") from None
             if believed.n != n:
                 raise ValueError(f"model: the controller's arm has {believed.n} joints, the plant {n}")
+        if "initial_angle" not in s.model_fields_set and len(s.initial_angle) != n:
+            # the default follows the arm: n zeros (the frozen section is replaced, not edited)
+            s = s.model_copy(update={"initial_angle": (0.0,) * n})
+            object.__setattr__(self, "simulation", s)
         if len(s.initial_angle) != n:
             raise ValueError(f"simulation.initial_angle needs one value per joint ({n}), got {list(s.initial_angle)}")
         c.runtime().check_joints(n)
@@ -168,6 +173,8 @@ class Scenario(_M):
         if max(abs(a) for a in s.initial_angle) >= s.bound:
             raise ValueError(f"simulation.initial_angle {list(s.initial_angle)} lies outside "
                              f"simulation.bound = {s.bound:g} rad")
+        if isinstance(self.arm, UrdfArm):
+            check_posture(self.arm.runtime(), s.initial_angle)
         if isinstance(self.arm, UrdfArm) and self.reference.kind == "sine":
             check_reference_limits(self.arm.runtime(), *_sampled_reference(self.reference.runtime(), n, s))
         for i, p in enumerate(self.payload):
