@@ -1,16 +1,7 @@
-"""The numbers of the URDF-arm report: the gain rule, tracking per phase, identification errors.
+"""The numbers of the URDF-arm report: tracking per phase, identification errors (and the gain rule).
 
-Gain rule of the built-in URDF scenarios (``pidac/scenarios``), from the sampled-loop bound of
-the derivative loop, T·ρ(M⁻¹K_d) < 2 (T·Kd/λ < 2 on one joint: the paper arm's analysis,
-:mod:`pidac.analysis`), kept with a gain margin of 2 on every posture of the task:
-
-    K_d,j = λ_j / (T ρ*),   λ_j = min over the task of 1 / [(M(q) + diag(I_a))⁻¹]_jj   [kg m²]
-    ρ* = max over the task of ρ((M(q) + diag(I_a))⁻¹ diag(λ))   (>= 1; 1 for decoupled joints)
-    K_p,j = K_d,j · 1 s⁻¹,   K_i,j = K_d,j / 30 s⁻²          (Table 2's ratios 1.5 : 1.5 : 0.05)
-
-λ_j is joint j's effective inertia with the other joints free (the inertia a torque on joint
-j alone sees); ρ* divides out the coupling between joints, so T·ρ(M⁻¹K_d) <= 1 on the whole
-task. Both over 101 points of one period of the task sine, with the initial payload.
+The gain rule of the built-in URDF scenarios is the library's
+(:func:`pidac.analysis.gain_rule.rule_gains`); it is re-exported here for the report.
 
 Identification metrics (issue 11 targets): a base parameter's share of the torque energy
 over a phase, E_i = Σ_k ‖Y_k[:, i] σ_i‖² / Σ_l Σ_k ‖Y_k[:, l] σ_l‖² (shares of the summed
@@ -23,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..analysis.gain_rule import coupling_radius, effective_inertia, rule_gains
+
 __all__ = [
     "coupling_radius",
     "effective_inertia",
@@ -34,35 +27,6 @@ __all__ = [
     "rule_gains",
     "timing_fit",
 ]
-
-
-def _task_inertias(model, q0, amplitude, period, points: int = 101):
-    q0 = np.asarray(q0, float)
-    for t in np.linspace(0.0, period, points):
-        yield model.inertia(q0 + np.asarray(amplitude) * np.sin(2 * np.pi * t / period)) + np.diag(model.armature)
-
-
-def effective_inertia(model, q0, amplitude, period, points: int = 101) -> np.ndarray:
-    """λ_j [kg m²] of the gain rule (module docstring) on q = q0 + A sin(2π t / P)."""
-    out = np.full(model.n, np.inf)
-    for M in _task_inertias(model, q0, amplitude, period, points):
-        out = np.minimum(out, 1.0 / np.diag(np.linalg.inv(M)))
-    return out
-
-
-def coupling_radius(model, lam, q0, amplitude, period, points: int = 101) -> float:
-    """ρ* = max over the task of ρ(M(q)⁻¹ diag(λ)) (module docstring), dimensionless."""
-    return max(float(np.max(np.linalg.eigvals(np.linalg.solve(M, np.diag(lam))).real))
-               for M in _task_inertias(model, q0, amplitude, period, points))
-
-
-def rule_gains(model, q0, amplitude, period, dt: float) -> dict:
-    """{kp, ki, kd} per joint by the gain rule [N m/rad, N m/(rad s), N m s/rad], and ``rho``
-    (ρ*, the coupling divisor)."""
-    lam = effective_inertia(model, q0, amplitude, period)
-    rho = coupling_radius(model, lam, q0, amplitude, period)
-    kd = lam / (dt * rho)
-    return {"kp": kd * 1.0, "ki": kd / 30.0, "kd": kd, "rho": rho}
 
 
 def phase_errors(res, t0: float, t1: float) -> dict:

@@ -6,7 +6,7 @@ import pytest
 
 import pidac
 from pidac.models.urdf_model import UrdfModel
-from pidac.paper.robots_metrics import rule_gains
+from pidac.analysis.gain_rule import rule_gains
 from pidac.sim.scenario import UrdfArm
 
 NAMES = ["ur5-pid", "ur5-pidac", "ur5-pidac-si", "panda-pid", "panda-pidac", "panda-pidac-si",
@@ -29,9 +29,9 @@ def test_loads_with_rule_gains_and_payload_at_flange(name):
     assert model.payload_mass == sc.arm.config().mp and len(sc.payload) == 1
     assert sc.arm.with_payload(sc.payload[0].mp).payload_mass == sc.payload[0].mp
     r = sc.reference
-    g = rule_gains(model, r.offset, r.amplitude, r.period, sc.simulation.dt)
+    g = rule_gains(model, q0=r.offset, amplitude=r.amplitude, period=r.period, dt=sc.simulation.dt)
     for k in ("kp", "ki", "kd"):                    # the files hold the rule's values to 4 digits
-        np.testing.assert_allclose(getattr(sc.controller, k), g[k], rtol=5e-4)
+        np.testing.assert_allclose(getattr(sc.controller, k), getattr(g, k), rtol=5e-4)
 
 
 def test_gain_rule_is_the_effective_inertia_over_T_rho():
@@ -46,9 +46,9 @@ def test_gain_rule_is_the_effective_inertia_over_T_rho():
     A = np.linalg.inv(M) * lam                     # M⁻¹ diag(λ): unit diagonal
     tr, det = np.trace(A), np.linalg.det(A)
     rho = tr / 2 + np.sqrt(tr * tr / 4 - det)
-    g = rule_gains(arm, q, 0.0, 5.0, 0.002)
-    assert g["rho"] == pytest.approx(rho, rel=1e-12) and rho > 1.0
-    np.testing.assert_allclose(g["kd"], lam / (0.002 * rho), rtol=1e-12)
+    g = rule_gains(arm, q0=q, amplitude=0.0, period=5.0, dt=0.002)
+    assert g.rho == pytest.approx(rho, rel=1e-12) and rho > 1.0
+    np.testing.assert_allclose(g.kd, lam / (0.002 * rho), rtol=1e-12)
 
 
 @pytest.mark.parametrize("name", ["ur5-pid", "panda-pid"])
