@@ -2,7 +2,10 @@
 
     pidac analyze SCENARIO [--delay D] [--json FILE] [--out DIR]
     pidac tune SCENARIO --delay D --noise SIGMA [--gain-margin-db 6] [--phase-margin-deg 45]
-               [--max-torque-noise 0.1] [--maxiter N] --out tuned.toml
+               [--max-torque-noise 0.1] [--min-delay-margin 1] [--maxiter N] --out tuned.toml
+
+``tune`` takes the paper arm's scenarios and URDF arms' (per-joint scales of the gain rule's
+gains, :mod:`pidac.analysis.tuner`).
 
 Errors are one line (``pidac: error: ...``, exit 2, by :func:`pidac.cli.main`); outputs are
 written through a temporary file or folder and moved into place.
@@ -55,6 +58,8 @@ def add_parser(sub) -> None:
     t.add_argument("--phase-margin-deg", type=_nonneg("--phase-margin-deg"), default=45.0)
     t.add_argument("--max-torque-noise", type=_nonneg("--max-torque-noise"), default=0.1,
                    help="bound on the RMS torque the noise causes [N m] (default 0.1)")
+    t.add_argument("--min-delay-margin", type=_nonneg("--min-delay-margin"), default=1.0,
+                   help="further delay margin to keep with --delay in the loop [samples] (default 1)")
     t.add_argument("--spike", type=_nonneg("--spike"), default=0.0,
                    help="reading spike [rad] each ESDS must take without leaving its linear region")
     t.add_argument("--reference-rms", metavar="R1,R2", help="minimize max_j RMS_j / R_j [mrad] (default: "
@@ -151,7 +156,7 @@ def _tune(a) -> int:
     sc = load_scenario(a.scenario)
     cons = Constraints(delay=a.delay, noise=a.noise, gain_margin_db=a.gain_margin_db,
                        phase_margin_deg=a.phase_margin_deg, max_torque_noise=a.max_torque_noise,
-                       spike=a.spike, reference_rms=ref)
+                       spike=a.spike, reference_rms=ref, min_delay_margin=a.min_delay_margin)
 
     def progress(method, k, log):
         print(f"  [{method}] {k} designs evaluated", file=sys.stderr, flush=True)

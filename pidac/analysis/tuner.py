@@ -8,7 +8,7 @@ Constraints, each checked on the loops frozen at θ_d = 0 (smallest λ_min(M)) a
 (m_p = 0), with ``delay`` samples of actuator delay (and M̂ = 0 and M̂ = M for an identified M̂):
 
 - gain margin ≥ ``gain_margin_db``, phase margin ≥ ``phase_margin_deg`` (characteristic loci);
-- delay margin ≥ 1 further sample with ``delay`` in the loop, i.e. ≥ delay + 1 samples in all;
+- delay margin ≥ ``min_delay_margin`` further samples (default 1) with ``delay`` in the loop;
 - stable without the delay;
 - torque noise: noise gain × sqrt(σ² + q²/12) ≤ ``max_torque_noise`` (N m RMS, worst joint) for
   sensor noise σ = ``noise`` before the encoder of step q;
@@ -19,9 +19,13 @@ Constraints, each checked on the loops frozen at θ_d = 0 (smallest λ_min(M)) a
 Objective ``"norm"``: sqrt of the mean square over joints; ``"relative"``: max_j RMS_j / ref_j
 for reference RMS values ``reference_rms`` [rad] (e.g. a design to improve on).
 
-Search: Nelder-Mead (scipy) on the log parameters with a penalty for violated constraints,
-from the scenario's design and from a low-gain start, for each ESDS discretization (Euler,
-semi-implicit); the feasible design of lowest predicted RMS wins.
+Search: differential evolution (scipy) on the log parameters with a penalty for violated
+constraints, seeded with the scenario's design, for each ESDS discretization (Euler,
+semi-implicit); the feasible design of lowest predicted RMS wins. The parameters are, on the
+paper arm, K_p, K_i, K_d per joint in the box :data:`BOUNDS`; on a URDF arm, one scale s_j per
+joint of the gain rule's K_p, K_i, K_d (:func:`pidac.analysis.gain_rule.rule_gains` on the
+scenario's task, s_j in :data:`URDF_SCALE`); then the LPF cut-off and the ESDS's K and S of each
+stage.
 """
 from __future__ import annotations
 
@@ -52,13 +56,15 @@ class Constraints:
     linear_fraction: float = 1.0 / 3.0
     spike: float = 0.0
     reference_rms: tuple | None = None
+    min_delay_margin: float = 1.0
 
     def __post_init__(self):
         if not (isinstance(self.delay, int) and 0 <= self.delay <= 50):
             raise ValueError(f"--delay must be a whole number of samples in [0, 50], got {self.delay!r}")
         if self.reference_rms is not None and not all(math.isfinite(v) and v > 0 for v in self.reference_rms):
             raise ValueError(f"reference_rms must be numbers > 0 [rad], got {self.reference_rms!r}")
-        for k in ("noise", "gain_margin_db", "phase_margin_deg", "max_torque_noise", "linear_fraction", "spike"):
+        for k in ("noise", "gain_margin_db", "phase_margin_deg", "max_torque_noise", "linear_fraction", "spike",
+                  "min_delay_margin"):
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{k} must be a finite number >= 0, got {v!r}")
@@ -155,7 +161,7 @@ class Problem:
         if gms:
             viol += max(0.0, c.gain_margin_db - gm) / max(c.gain_margin_db, 1.0)
             viol += max(0.0, c.phase_margin_deg - pm) / max(c.phase_margin_deg, 1.0)
-            viol += max(0.0, 1.0 - dm)
+            viol += max(0.0, c.min_delay_margin - dm) / max(c.min_delay_margin, 1.0)
         viol += max(0.0, tn / c.max_torque_noise - 1.0) if c.max_torque_noise > 0 else 0.0
         rms = self._tracking(d) if viol < 10.0 else np.full(n, math.inf)
         ref = self.cons.reference_rms
@@ -222,15 +228,9 @@ BOUNDS = {"kp": (0.05, 30.0), "ki": (1e-3, 30.0), "kd": (0.01, 1.5), "lpf_cutoff
           "k1": (20.0, 950.0), "s1": (5.0, 500.0), "k2": (5.0, 950.0), "s2": (5.0, 500.0)}
 
 
-def _bounds(n: int) -> list:
-    b = [BOUNDS["kp"]] * n + [BOUNDS["ki"]] * n + [BOUNDS["kd"]] * n + [BOUNDS["lpf_cutoff_hz"]]
-    b += [BOUNDS["k1"], BOUNDS["s1"], BOUNDS["k2"], BOUNDS["s2"]]
-    return [(math.log(lo), math.log(hi)) for lo, hi in b]
-
-
-def _objective(prob: Problem, n: int, phi, method: str, log: list):
+def _objective(prob: Problem, par: _Params, phi, method: str, log: list):
     def f(x):
-        d = from_vector(x, n, phi, method)
+        d = par.design(x, phi, method)
         e = prob.evaluate(d)
         log.append((e, dataclasses.replace(d, esds_phi=e.phi)))
         if e.feasible:
@@ -247,26 +247,59 @@ def tune(sc, cons: Constraints = Constraints(), *, maxiter: int = 20, popsize: i
     of smallest violation (``evaluation.feasible = False``)."""
     from scipy.optimize import differential_evolution
 
-    from ..models.paper_arm import ArmParams
     from ..sim.batch import blas_threads_limited
-    from ..sim.scenario import ScenarioError
-    if not isinstance(sc.arm.runtime(), ArmParams):
-        raise ScenarioError(f"{sc.name}: tune searches the paper arm's gain box (Kd up to 1.5 N m s/rad); "
-                            "a URDF arm's gains come from its rule (pidac.paper.robots_metrics), checked "
-                            "with pidac analyze")
     with blas_threads_limited(1):
         return _tune(sc, cons, maxiter, popsize, methods, seed, progress, differential_evolution)
+
+
+#: range of the per-joint scale of the gain rule's gains on a URDF arm
+URDF_SCALE = (0.02, 2.0)
+
+
+class _Params:
+    """The search vector of one arm: to and from a :class:`Design` (module docstring)."""
+
+    def __init__(self, sc, own: Design):
+        from ..models.paper_arm import ArmParams
+        self.n = n = len(own.kd)
+        self.rule = None
+        if not isinstance(sc.arm.runtime(), ArmParams):
+            from .gain_rule import rule_gains
+            r = sc.reference
+            self.rule = rule_gains(sc.arm.runtime(), q0=r.per_joint("offset", n), amplitude=r.per_joint("amplitude", n),
+                                   period=float(max(r.per_joint("period", n))), dt=sc.simulation.dt)
+            gains = [URDF_SCALE] * n
+        else:
+            gains = [BOUNDS["kp"]] * n + [BOUNDS["ki"]] * n + [BOUNDS["kd"]] * n
+        b = gains + [BOUNDS["lpf_cutoff_hz"], BOUNDS["k1"], BOUNDS["s1"], BOUNDS["k2"], BOUNDS["s2"]]
+        self.bounds = [(math.log(lo), math.log(hi)) for lo, hi in b]
+
+    def vector(self, d: Design) -> np.ndarray:
+        if self.rule is None:
+            return vector(d)
+        scale = np.asarray(d.kd, float) / np.asarray(self.rule.kd)
+        return np.log(np.concatenate([scale, [d.lpf_cutoff_hz, d.esds_k[0], d.esds_s[0], d.esds_k[1], d.esds_s[1]]]))
+
+    def design(self, x, phi, method: str) -> Design:
+        if self.rule is None:
+            return from_vector(x, self.n, phi, method)
+        n, v = self.n, np.exp(np.asarray(x, float))
+        sc = v[:n]
+        g = lambda k: tuple(float(a) for a in sc * np.asarray(getattr(self.rule, k)))   # noqa: E731
+        return Design(kp=g("kp"), ki=g("ki"), kd=g("kd"), lpf_cutoff_hz=float(v[n]),
+                      esds_k=(float(v[n + 1]), float(v[n + 3])), esds_s=(float(v[n + 2]), float(v[n + 4])),
+                      esds_phi=tuple(phi), esds_method=method)
 
 
 def _tune(sc, cons, maxiter, popsize, methods, seed, progress, differential_evolution) -> TuneResult:
     prob = Problem(sc, cons)
     own = design_of(prob.base)
-    n = prob.base.n
-    bounds = _bounds(n)
+    par = _Params(sc, own)
+    bounds = par.bounds
     log: list = []
     for method in methods:
-        x0 = np.clip(vector(own), [b[0] for b in bounds], [b[1] for b in bounds])
-        f = _objective(prob, n, own.esds_phi, method, log)
+        x0 = np.clip(par.vector(own), [b[0] for b in bounds], [b[1] for b in bounds])
+        f = _objective(prob, par, own.esds_phi, method, log)
         cb = None if progress is None else (lambda xk, convergence=None: progress(method, len(log), log))
         differential_evolution(f, bounds, maxiter=maxiter, popsize=popsize, seed=seed, polish=False,
                                init="sobol", x0=x0, tol=1e-3, callback=cb)

@@ -52,13 +52,37 @@ def test_spec_reference_is_the_controllers_task_sine_with_phase_after_the_identi
         np.testing.assert_allclose(np.array(reference_point(spec, t)), ctl.reference(t), rtol=1e-9, atol=1e-12)
 
 
-def test_tune_refuses_a_urdf_arm_in_one_line(tmp_path, capsys):
+def test_tune_on_a_urdf_arm_scales_the_rule_per_joint(tmp_path, capsys):
+    """pidac tune on a URDF arm: the written gains are per-joint scales of the gain rule's (the
+    rule's K_p/K_d and K_i/K_d kept), inside the scale box, and the evaluation it printed is the
+    one the tuner recomputes on the written file."""
+    import math
+
+    import tomllib
+
+    from pidac.analysis.design import design_of
+    from pidac.analysis.gain_rule import rule_gains
+    from pidac.analysis.tuner import URDF_SCALE, Constraints, Problem
     from pidac.cli import main
     out = tmp_path / "t.toml"
-    assert main(["tune", "ur5-pidac", "--delay", "0", "--noise", "1e-5", "--out", str(out)]) == 2
-    err = capsys.readouterr().err
-    assert err.startswith("pidac: error: ur5-pidac: tune searches the paper arm's gain box") and err.count("\n") == 1
-    assert not out.exists()
+    code = main(["tune", "ur5-pidac", "--delay", "1", "--noise", "1e-5", "--min-delay-margin", "1.5",
+                 "--maxiter", "1", "--popsize", "1", "--methods", "euler", "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert code in (0, 1) and out.exists()
+    c = tomllib.loads(out.read_text())["controller"]
+    sc = pidac.load_scenario("ur5-pidac")
+    r = sc.reference
+    g = rule_gains(sc.arm.runtime(), q0=r.offset, amplitude=r.amplitude, period=r.period, dt=sc.simulation.dt)
+    s = np.array(c["kd"]) / np.array(g.kd)
+    assert np.all(s >= URDF_SCALE[0] * (1 - 1e-5)) and np.all(s <= URDF_SCALE[1] * (1 + 1e-5))
+    np.testing.assert_allclose(np.array(c["kp"]) / np.array(c["kd"]), 1.0, rtol=1e-5)
+    np.testing.assert_allclose(np.array(c["ki"]) / np.array(c["kd"]), 1 / 30, rtol=1e-4)
+    tuned = pidac.load_scenario(out)
+    prob = Problem(tuned, Constraints(delay=1, noise=1e-5, min_delay_margin=1.5))
+    e = prob.evaluate(design_of(prob.base))
+    assert ("feasible" if e.feasible else "INFEASIBLE") in printed and (code == 0) == bool(e.feasible)
+    if math.isfinite(e.delay_margin_samples):
+        assert f"delay margin {e.delay_margin_samples:.2f}" in printed
 
 
 @pytest.mark.parametrize("name", ["panda-pidac", "ur5-pidac"])
