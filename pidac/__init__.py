@@ -10,6 +10,8 @@ Python API (keyword-only options, named results)::
     ctl = pidac.Controller.from_scenario("fig8-pidac-si-vertical")   # for a real arm
     tau = ctl.step(q_measured, t)
 
+    d = pidac.design("arm.urdf", payload_frame="tool0", out="arm-design")   # scenarios for your arm
+
 The rooms: :mod:`pidac.models` (the robot-model interface and the paper's arm),
 :mod:`pidac.blocks` (encoder, ESDS, filters, PID, DAC, RLS, online identification,
 references), :mod:`pidac.control` (controllers composed of blocks, flags),
@@ -28,7 +30,7 @@ _NAMES = {
     "Scenario": "sim.scenario", "ScenarioError": "sim.scenario", "load_scenario": "sim.scenario",
     "builtin_names": "sim.scenario", "simulate": "sim.simulate", "SimResult": "sim.result",
     "simulate_many": "sim.batch", "Controller": "control.controller", "Flag": "flags",
-    "ArmParams": "models.paper_arm",
+    "ArmParams": "models.paper_arm", "design": "analysis.arm_design",
 }
 _MODULES = ("models", "blocks", "control", "plants", "sim", "paper", "bench")
 

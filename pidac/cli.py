@@ -171,7 +171,7 @@ def _cmd_bench(a) -> int:
 
 # rooms that bring their own subcommands: each module has add_parser(subparsers) and run(args)
 _EXTENSIONS = {"sweep.cli": ("sweep",), "rt.cli": ("plant-server", "control"),
-               "analysis.cli": ("analyze", "tune"), "paper.robots": ("robots",),
+               "analysis.cli": ("analyze", "tune", "design"), "paper.robots": ("robots",),
                "paper.compare_report": ("compare",)}
 
 

@@ -18,7 +18,7 @@ import sys
 
 __all__ = ["COMMANDS", "add_parser", "run"]
 
-COMMANDS = ("analyze", "tune")
+COMMANDS = ("analyze", "tune", "design")
 
 
 def _delay(s: str) -> int:
@@ -69,6 +69,22 @@ def add_parser(sub) -> None:
     t.add_argument("--methods", default="euler,semi-implicit", help="ESDS discretizations to search "
                    "(comma-separated; default euler,semi-implicit)")
     t.add_argument("--out", required=True, metavar="FILE", help="tuned scenario TOML to write")
+    d = sub.add_parser("design", help="working, margined PID / PID-DAC / PID-DAC+SI scenarios for a URDF arm")
+    d.add_argument("urdf", help="the arm's URDF file")
+    d.add_argument("--payload-frame", required=True, metavar="F", help="link carrying the payload")
+    d.add_argument("--payload-mass", type=_nonneg("--payload-mass"), metavar="KG",
+                   help="initial payload [kg] (default 5 %% of the arm's mass; it triples at 7.5 s)")
+    d.add_argument("--lock", nargs="+", default=(), metavar="JOINT", help="joints fixed at 0")
+    d.add_argument("--home", nargs="+", type=float, metavar="Q", help="home posture [rad], one per joint "
+                   "(default: the middle of the joint limits)")
+    d.add_argument("--amplitude", nargs="+", type=float, metavar="A", help="task amplitude [rad], one or "
+                   "one per joint (default 0.3, cut to the limits)")
+    d.add_argument("--encoder-bits", type=int, default=17, metavar="B", help="encoder resolution 2π/2^B (default 17)")
+    d.add_argument("--delay", type=_delay, default=1, help="actuator delay the margins are taken with [samples] "
+                   "(default 1)")
+    d.add_argument("--check-seconds", type=_nonneg("--check-seconds"), default=3.0,
+                   help="length of each check run [s] (default 3; 0: none)")
+    d.add_argument("--out", required=True, metavar="DIR", help="output folder")
 
 
 def _q(q, nd: int) -> str:
@@ -179,8 +195,25 @@ def _tune(a) -> int:
     return 0 if e.feasible else 1
 
 
+def _design(a) -> int:
+    from ..sim.output import check_writable
+    from .arm_design import design
+    check_writable(a.out)
+    amp = None if a.amplitude is None else (a.amplitude[0] if len(a.amplitude) == 1 else a.amplitude)
+    d = design(a.urdf, payload_frame=a.payload_frame, payload_mass=a.payload_mass, lock=a.lock, home=a.home,
+               amplitude=amp, encoder_bits=a.encoder_bits, delay=a.delay, t_check=a.check_seconds, out=a.out,
+               progress=lambda m: print(m, flush=True))
+    for k, v in d.designs.items():
+        rms = ", ".join(f"{x * 1e3:.3g}" for x in v.check_rms) if v.check_rms else "-"
+        print(f"{d.name}-{k}: delay margin {_fmt(v.delay_margin_samples)} samples with {d.delay} of delay, "
+              f"gain margin {_fmt(v.gain_margin_db, ' dB')}, phase margin {_fmt(v.phase_margin_deg, '°', 1)}; "
+              f"check run RMS {rms} mrad{' DIVERGED' if v.check_diverged else ''}")
+    print(f"wrote {len(d.designs)} scenarios, design.md and design.json to {a.out} in {d.seconds:.0f} s")
+    return 0
+
+
 def run(a) -> int:
-    """Run the parsed ``analyze`` or ``tune`` command (BLAS on one thread: small matrices)."""
+    """Run the parsed ``analyze``, ``tune`` or ``design`` command (BLAS on one thread: small matrices)."""
     from ..sim.batch import blas_threads_limited
     with blas_threads_limited(1):
-        return _analyze(a) if a.cmd == "analyze" else _tune(a)
+        return {"analyze": _analyze, "tune": _tune, "design": _design}[a.cmd](a)

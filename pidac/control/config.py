@@ -98,6 +98,10 @@ class ControllerConfig:
         unit="kg m²", choices=("plant", "none"), ge=0, le=1.0)
     feedforward: str = param("none", doc="identified feedforward from σ̂ (not in the paper)",
                              choices=FEEDFORWARDS)
+    feedforward_source: str = param("identified", doc="σ of the feedforward: the identifier's σ̂, or the "
+                                    "model's nominal σ (a URDF's inertias and <dynamics> friction) with the "
+                                    "identification disabled (not in the paper)",
+                                    choices=("identified", "nominal"), source="issue 21")
     torque_limit: str | tuple[float, ...] | None = param(
         None, doc="controller-side saturation per joint, with anti-windup: none, the actuator's limits "
         "('effort': the URDF's <limit effort>, the paper arm's arm.torque_limit), or values",
@@ -127,7 +131,11 @@ class ControllerConfig:
                 raise ValueError(f"{name} needs the two Table 2 values (subscripts 1, 2), got "
                                  f"{list(getattr(self, name))}")
         i = self.identification
-        if (self.mass_matrix == "estimate" or self.feedforward != "none") and not i.enabled:
+        if self.feedforward_source == "nominal" and (i.enabled or self.feedforward == "none"):
+            raise ValueError("feedforward_source = 'nominal' is the model's fixed σ: it needs a feedforward "
+                             "and [controller.identification] enabled = false")
+        if (self.mass_matrix == "estimate" and not i.enabled) or (
+                self.feedforward != "none" and not i.enabled and self.feedforward_source == "identified"):
             raise ValueError(f"mass_matrix = '{self.mass_matrix}' / feedforward = '{self.feedforward}' "
                              "need [controller.identification] enabled = true")
         if self.kind in LAW_KINDS:

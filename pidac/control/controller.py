@@ -62,7 +62,8 @@ def pack_params(cfg: ControllerConfig, model, dt: float) -> CtlParams:
     fidx = np.asarray(model.friction_index, dtype=int).reshape(n, 2)
     pvec = np.zeros((len(PV), sig_nom.size))
     pvec[PV.NOM] = sig_nom
-    pvec[PV.SIG0] = cfg.identification.initial_sigma(sig_nom)
+    # σ̂(0); a nominal feedforward keeps it at the model's σ (the identification is then off)
+    pvec[PV.SIG0] = sig_nom if cfg.feedforward_source == "nominal" else cfg.identification.initial_sigma(sig_nom)
     pvec[PV.PDIR] = np.asarray(model.payload_direction(), dtype=float)
     pvec[PV.FMASK, fidx.ravel()] = 1.0
     jvec = np.zeros((len(JV), n))
