@@ -22,6 +22,11 @@ Runs longer than 2000 s (10⁶ samples) log, and so measure the error on, every 
 (k = ⌈samples / 10⁶⌉); divergence is detected at every sample regardless.
 Fault onsets scale with the run: the freeze starts at min(5 s, 0.4·t_end), the payload is
 released at the base scenario's change time if it lies inside the run, else at t_end/2.
+On a URDF arm (``pidac faults --scenario FILE ...``, e.g. the files ``pidac design`` writes) the
+table runs the same faults but the two torque-limit ones, which are set in N m for the paper's
+arm: the URDF plant's actuator limit is its ``<limit effort>``, and the designs already saturate
+there (``torque_limit = "effort"``); the report lists them as not run. Errors and bounds are per
+joint.
 A NaN sensor reading is not expressible as a scenario option (scenario numbers are finite);
 the absurd-glitch fault (±100 rad spikes) stands in for it here, and ``tests/test_safety.py``
 feeds NaN and inf to the controller step directly.
@@ -75,6 +80,8 @@ FAULTS = [
           "(the controller does not know)", None),
 ]
 _BY_NAME = {f.name: f for f in FAULTS}
+#: faults set in the paper arm's N m, not run on a URDF arm (module docstring)
+PAPER_ARM_ONLY = ("saturation", "actuator-limit")
 
 
 def fault_scenario(base: Scenario, fault: str, t_end: float) -> Scenario:
@@ -136,9 +143,12 @@ def fault_rows(t_end: float = 15.0, seeds: int = 3, *, controllers=None, faults=
     for ctrl, base_name in ctrls.items():
         base = base_name if isinstance(base_name, Scenario) else load_scenario(base_name)
         base_name = base.name if isinstance(base_name, Scenario) else base_name
+        urdf, n = _is_urdf(base), base.arm.n
         ref = None
         for name in names:
             f = _BY_NAME[name]
+            if urdf and name in PAPER_ARM_ONLY:
+                continue
             sc = fault_scenario(base, name, t_end)
             random = sc.faults.any_random() or sc.simulation.initial_perturbation > 0
             seed_list = list(range(seeds)) if random else [0]
@@ -148,11 +158,11 @@ def fault_rows(t_end: float = 15.0, seeds: int = 3, *, controllers=None, faults=
             ref_flags = ref["flags"]
             ndiv = sum(r["diverged"] for r in runs)
             alive = [r for r in runs if not r["diverged"]]
-            worst = lambda key: ([max(r[key][j] for r in alive) for j in range(2)]   # noqa: E731
-                                 if alive else [math.nan, math.nan])
+            worst = lambda key: ([max(r[key][j] for r in alive) for j in range(n)]   # noqa: E731
+                                 if alive else [math.nan] * n)
             rms, mx = worst("rms"), worst("max")
             bound = [BOUND_FACTOR * v for v in ref["max"]]
-            kept = ndiv == 0 and not ref["diverged"] and all(mx[j] <= bound[j] for j in range(2))
+            kept = ndiv == 0 and not ref["diverged"] and all(mx[j] <= bound[j] for j in range(n))
             flags = sorted(set().union(*(r["flags"] for r in runs)))
             new = [fl for fl in flags if fl not in ref_flags or name == "none"]
             rows.append({
@@ -162,9 +172,14 @@ def fault_rows(t_end: float = 15.0, seeds: int = 3, *, controllers=None, faults=
                 "flags": flags, "new_flags": new, "expected_flag": f.expect,
                 "flagged": (f.expect in flags) if f.expect else None,
                 "rms_error": rms, "max_error": mx, "error_bound": bound, "bound_kept": bool(kept),
-                "saturated_samples": max(r["saturated"] for r in runs),
+                "saturated_samples": max(r["saturated"] for r in runs), "urdf": urdf,
             })
     return rows
+
+
+def _is_urdf(sc: Scenario) -> bool:
+    from ..sim.scenario import UrdfArm
+    return isinstance(sc.arm, UrdfArm)
 
 
 def _mrad(v) -> str:
@@ -173,8 +188,8 @@ def _mrad(v) -> str:
 
 def markdown_table(rows: list[dict]) -> str:
     """The rows as a markdown table, with a per-controller survival line."""
-    lines = ["| controller | fault | diverged | flags raised (new) | expected flag | rms e1/e2 [mrad] "
-             "| max e1/e2 [mrad] | bound e1/e2 [mrad] | bound kept |",
+    lines = ["| controller | fault | diverged | flags raised (new) | expected flag | rms e per joint [mrad] "
+             "| max e per joint [mrad] | bound per joint [mrad] | bound kept |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         div = f"{r['diverged']}/{r['seeds']}" if r["diverged"] else f"no ({r['seeds']})"
@@ -192,9 +207,12 @@ def markdown_table(rows: list[dict]) -> str:
             by.setdefault(r["controller"], ([], [], []))
             kept, div, deg = by[r["controller"]]
             (kept if r["bound_kept"] else div if r["diverged"] else deg).append(r["fault"])
+    skipped = {r["controller"] for r in rows if r.get("urdf")}
     for c, (kept, div, deg) in by.items():
         lines.append(f"- **{c}** keeps the bound under: {', '.join(kept) or '—'}; degrades beyond it under: "
-                     f"{', '.join(deg) or '—'}; diverges under: {', '.join(div) or '—'}.")
+                     f"{', '.join(deg) or '—'}; diverges under: {', '.join(div) or '—'}"
+                     + (f"; not run (a URDF arm's actuator limit is its effort limit): {', '.join(PAPER_ARM_ONLY)}."
+                        if c in skipped else "."))
     return "\n".join(lines)
 
 
@@ -206,7 +224,7 @@ def _intro(t_end: float, seeds: int, scenarios=None) -> list[str]:
         f"{seeds} seed(s) (simulation.seed = 0..{seeds - 1}); deterministic faults: one run.",
         "",
         f"*bound kept*: no divergence and max |e| (true angles) ≤ {BOUND_FACTOR:g} × the no-fault run's "
-        "max |e| on both joints, in every seed. *flags raised (new)*: controller fault flags not "
+        "max |e| on every joint, in every seed. *flags raised (new)*: controller fault flags not "
         "already raised in the no-fault run. *diverged*: |θ| past simulation.bound (2π) or a "
         "non-finite state. Errors of diverged runs are left out (—).", ""]
 

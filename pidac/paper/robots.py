@@ -180,7 +180,7 @@ def robots_section(out_dir, t_end: float | None = None, plant: str | None = None
     results = run_robot_scenarios(t_end, plant) if results is None else results
     lines = ["## URDF arms: UR5 and Panda (issue 11)", "",
              (f"Pinocchio model (base parameters), plant `{results['ur5-pid'].meta['plant']}`; gains by "
-              "the rule of `pidac/paper/robots_metrics.py` (K_d,j = λ_j/(T ρ*), λ_j joint j's effective "
+              "the rule of `pidac/analysis/gain_rule.py` (K_d,j = λ_j/(T ρ*), λ_j joint j's effective "
               "inertia, ρ* the joints' coupling, so T·ρ(M⁻¹K_d) <= 1 on the task, half the sampled loop's "
               "bound; Kp = Kd·1/s, Ki = Kd/30 s⁻²); the controller saturates at the URDF's effort "
               "limits (`torque_limit = \"effort\"`); a 17-bit encoder (2π/2¹⁷, an assumption: a URDF has no "
