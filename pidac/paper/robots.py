@@ -202,6 +202,9 @@ def add_parser(sub) -> None:
     p.add_argument("--out", metavar="DIR", required=True, help="folder for robots.md and the figures")
     p.add_argument("--t-end", type=float, default=None, help="shorter runs [s] (default: the scenarios' 15 s)")
     p.add_argument("--plant", choices=("native", "mujoco"), default=None, help="plant (default: the scenarios')")
+    p.add_argument("--arms", nargs="*", metavar="ARM", help="the table of arms instead (pidac.paper.arms_table): "
+                   "pidac design then PID, PID-DAC, PID-DAC+SI on every listed arm (none listed: all)")
+    p.add_argument("--workers", type=int, default=2, help="processes for --arms (default 2)")
 
 
 def run(a) -> int:
@@ -210,8 +213,29 @@ def run(a) -> int:
     from ..sim.scenario import ScenarioError
     if a.t_end is not None and not (math.isfinite(a.t_end) and a.t_end > 0):
         raise ScenarioError(f"--t-end must be a finite number > 0, got {a.t_end!r}")
+    if a.arms is not None:
+        return _run_arms(a)
     with atomic_dir(a.out) as tmp:
         text = robots_section(tmp, t_end=a.t_end, plant=a.plant)
         (tmp / "robots.md").write_text(text)
     print(f"wrote {Path(a.out) / 'robots.md'}")
+    return 0
+
+
+def _run_arms(a) -> int:
+    from ..sim.output import atomic_dir, to_json
+    from .arms_table import ARMS, arms_markdown, arms_table
+    bad = [x for x in a.arms if x not in ARMS]
+    if bad:
+        raise ValueError(f"unknown arm {bad[0]!r}; choose from {', '.join(ARMS)}")
+    if a.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {a.workers}")
+    t_end = 15.0 if a.t_end is None else a.t_end
+    with atomic_dir(a.out) as tmp:
+        rows = arms_table(tmp / "designs", arms=a.arms or None, t_end=t_end, workers=a.workers,
+                          progress=lambda r: print(f"  {r['arm']}: " + ("done" if r["served"] else r["reason"]),
+                                                   flush=True))
+        (tmp / "arms.md").write_text(f"# Arms ({t_end:g} s runs)\n\n" + arms_markdown(rows))
+        (tmp / "arms.json").write_text(to_json(rows) + "\n")
+    print(f"wrote {Path(a.out) / 'arms.md'}")
     return 0
