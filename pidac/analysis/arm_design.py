@@ -38,10 +38,10 @@ __all__ = ["CUTOFFS", "ArmDesign", "DesignedController", "SCALES", "design"]
 
 SCALES = (1.0, 0.7, 0.5, 0.35, 0.25, 0.18, 0.125, 0.09, 0.06, 0.04)   # common scale c of the rule's gains
 CUTOFFS = (4.0, 2.0, 1.0, 0.5)     # Hz, LPF of the DAC path (4 Hz: the built-ins')
-KP_RATIOS = (1.0, 2.0, 4.0, 8.0)   # PID: K_p and K_i times r (the rule's K_p = K_d · 1 s⁻¹ can be below
+KP_RATIOS = (1.0, 2.0, 4.0, 8.0, 16.0, 32.0)   # PID: K_p and K_i times r (the rule's K_p = K_d · 1 s⁻¹ can be below
                                    # the gravity stiffness of an upright arm, which PID-DAC's DAC takes)
 MIN_DM, SEARCH_SLACK = 1.5, 0.15   # samples: delay margin with ``delay`` in the loop (issue 21 target)
-MIN_GM_DB, MIN_PM_DEG = 6.0, 30.0
+MIN_GM_DB, MIN_PM_DEG = 3.0, 15.0   # floors only: the delay margin is the design target
 LIMIT_GAP, SPEED_SHARE = 0.05, 0.8   # rad from the position limits; share of the velocity limit
 PERIOD, DT = 5.0, 2e-3
 EXCITE = 6.0                       # s of exciting multi-sine before the task (the -exciting design)

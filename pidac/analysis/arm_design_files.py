@@ -156,7 +156,7 @@ def write_reports(folder: Path, d) -> None:
               f"kg m² and ρ* = {d.rule['rho']:.4g}; K_p = K_d · 1 s⁻¹, K_i = K_d / 30 s⁻². Each design takes "
               "these times the largest common scale c (and the LPF cut-off for PID-DAC; for PID K_p and K_i "
               "also times a ratio r, as an upright arm's gravity stiffness needs) that keeps the "
-              "delay margin >= 1.5 samples, the gain margin >= 6 dB and the phase margin >= 30° in the MIMO "
+              "delay margin >= 1.5 samples, the gain margin >= 3 dB and the phase margin >= 15° in the MIMO "
               "analysis, and of those the largest scale, then the highest cut-off (PID: ratio).", "",
               "| design | c | K_p ratio | LPF [Hz] | K_d [N m s/rad] | gain margin [dB] | phase margin [°] | delay margin "
               "[samples] | torque noise [N m] | check run RMS [mrad] |", "|---|---|---|---|---|---|---|---|---|---|"]

@@ -31,7 +31,7 @@ ARMS = {
     "xarm7": ("xarm_description/urdf/xarm7.urdf", "link_eef", ()),
     "z1": ("z1_description/urdf/z1.urdf", "link06", ("jointGripper",)),
     "so101": ("so_arm_description/urdf/so101.urdf", "gripper_link", ("gripper",)),
-    "so100": ("so_arm_description/urdf/so100.urdf", "Fixed_Jaw", ("Jaw",)),
+    "so100": ("so_arm_description/urdf/so100.urdf", "wrist", ("gripper",)),
     "baxter": ("baxter_description/urdf/baxter.urdf", "left_hand", ()),
     "paper": ("paper", "payload", ()),
 }

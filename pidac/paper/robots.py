@@ -233,7 +233,7 @@ def _run_arms(a) -> int:
     t_end = 15.0 if a.t_end is None else a.t_end
     with atomic_dir(a.out) as tmp:
         rows = arms_table(tmp / "designs", arms=a.arms or None, t_end=t_end, workers=a.workers,
-                          progress=lambda r: print(f"  {r['arm']}: " + ("done" if r["served"] else r["reason"]),
+                          progress=lambda r: print(f"  {r['arm']}: " + (to_json(r) if r["served"] else r["reason"]),
                                                    flush=True))
         (tmp / "arms.md").write_text(f"# Arms ({t_end:g} s runs)\n\n" + arms_markdown(rows))
         (tmp / "arms.json").write_text(to_json(rows) + "\n")
