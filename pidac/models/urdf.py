@@ -210,7 +210,11 @@ def _lock(pin, model, locked_joints, mimic: set, path):
     if unlocked_mimic:
         raise UrdfError(f"URDF {path}: joint '{unlocked_mimic[0]}' is a <mimic> joint; lock it "
                         f"(locked_joints) - mimic joints are not modelled")
-    reduced = pin.buildReducedModel(model, ids, q_ref) if ids else model
+    try:
+        reduced = pin.buildReducedModel(model, ids, q_ref) if ids else model
+    except (ValueError, RuntimeError) as exc:      # e.g. a joint and a link of the same name
+        raise UrdfError(f"URDF {path}: Pinocchio cannot lock {', '.join(pos)}: "
+                        f"{str(exc).splitlines()[0]}") from None
     return reduced, {k: float(v) for k, v in pos.items()}
 
 

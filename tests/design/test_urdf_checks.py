@@ -107,3 +107,13 @@ def test_the_shipped_serial_arms_pass_the_checks():
     from pidac.models.robots import robot
     for name in ("ur5", "panda", "paper"):
         assert robot(name).n in (2, 6, 7)
+
+
+def test_a_lock_pinocchio_refuses_is_a_urdf_error():
+    """SO-100 (example-robot-data) has a joint and a link both named 'gripper': Pinocchio's
+    buildReducedModel refuses to lock it; that is one UrdfError line, not Pinocchio's exception."""
+    from pidac.models.robots import robots_dir
+    path = f"{robots_dir()}/so_arm_description/urdf/so100.urdf"
+    with pytest.raises(UrdfError, match="cannot lock gripper") as e:
+        from_urdf(path, locked_joints=("gripper",))
+    assert "\n" not in str(e.value)
