@@ -119,7 +119,7 @@ def _check_inertials(root: ET.Element, path) -> None:
 def _check_tree(root: ET.Element, path) -> None:
     """One root link, and every link the child of at most one joint (urdfdom's own message for
     these is two lines on stderr)."""
-    links = [lk.get("name") for lk in root.findall("link")]
+    links = [str(lk.get("name")) for lk in root.findall("link")]
     parent_of: dict = {}
     for j in root.findall("joint"):      # top-level joints (a <transmission> names joints too)
         c = j.find("child")
