@@ -161,7 +161,7 @@ def fault_rows(t_end: float = 15.0, seeds: int = 3, *, controllers=None, faults=
     for ctrl, base_name in ctrls.items():
         base = base_name if isinstance(base_name, Scenario) else load_scenario(base_name)
         base_name = base.name if isinstance(base_name, Scenario) else base_name
-        urdf, n = _is_urdf(base), base.arm.n
+        urdf = _is_urdf(base)
         ref = None
         for name in names:
             f = _BY_NAME[name]
