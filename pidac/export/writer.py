@@ -131,8 +131,9 @@ def _config_block(ctl, real: str) -> tuple[str, dict]:
     from ..blocks.rls import WIDE
     from ..models.paper_arm import ArmParams
     dynamic = fcols and not isinstance(ctl.model, ArmParams)
+    stale = cfg[C.STALE_DETECT] != 0.0
     d = {"N": n, "P": p, "NSV": max(1, (2 * n if svf else 0) + (n * p if fcols else 0)),
-         "RLS_WIDE": int(p >= WIDE)}
+         "RLS_WIDE": int(p >= WIDE), "OPT_STALE": int(stale)}
     f = lambda name, v: f"#define PFXU_{name} PFXU_C({_lit(v)})"
     i = lambda name, v: f"#define PFXU_{name} {int(v)}"
     lines = [
@@ -152,6 +153,11 @@ def _config_block(ctl, real: str) -> tuple[str, dict]:
         f("RES", cfg[C.ENCODER_RESOLUTION]), f("ANGLE_LIMIT", cfg[C.ANGLE_LIMIT]),
         f("GLITCH_THRESHOLD", cfg[C.GLITCH_THRESHOLD]), f("GLITCH_RESYNC", cfg[C.GLITCH_RESYNC]),
         f("ESDS_H", ev[0] / int(ev[1])),
+        "/* the stale check (PFXU_OPT_STALE, in PFX.h): sample period, counts, follow fraction, error,"
+        " limit; the safe output zero (1) or hold (0) */",
+        f("DT", cfg[C.SAMPLE_TIME]), f("STALE_COUNTS", cfg[C.STALE_COUNTS]),
+        f("STALE_FOLLOW", cfg[C.STALE_FOLLOW]), f("STALE_ERROR", cfg[C.STALE_ERROR]),
+        f("STALE_SECONDS", cfg[C.STALE_LIMIT]), i("STALE_ZERO", cfg[C.STALE_ACTION] != 0.0),
         "/* low-pass [b0, b1, a1]; PID integral scale (T or 1) */",
         f("LPF_B0", P.lpf[0]), f("LPF_B1", P.lpf[1]), f("LPF_A1", P.lpf[2]),
         f("PID_SCALE", pid[0] if pid[1] == 0.0 else 1.0),
@@ -278,7 +284,7 @@ def _memory(ctl, dims: dict, real: str, model_files: dict) -> dict:
     """The state's size (the fields of PFX_state in controller.h.in, counted) and the stack."""
     n, p, nsv, wide = dims["N"], dims["P"], dims["NSV"], dims["RLS_WIDE"]
     reals = (26 * n + 7 + 2 * n * n + 2 * p + p * p + 2 * p * n + (p if wide else 0) + 4 * nsv
-             + 3 * n * p)
+             + 3 * n * p + (10 * n + 4 if dims["OPT_STALE"] else 0))
     size = 8 if real == "double" else 4
     nbytes = -(-(reals * size + 4) // size) * size          # the uint32_t, padded to the alignment
     stack = max(6 * n, 3 * n + n * p if model_files else 6 * n)
