@@ -88,3 +88,17 @@ def test_float_build_flags_the_same_freeze():
     np.testing.assert_array_equal(flags & (STALE | LIMIT), r["flags"] & (STALE | LIMIT))
     scale = np.max(np.abs(r["tau"]), axis=0)
     assert np.all(np.abs(tau - r["tau"]) <= 1e-3 * scale), np.max(np.abs(tau - r["tau"]) / scale)
+
+
+def test_closed_loop_with_the_brake_matches_python():
+    """The C step driving pidac's plant (the Python loop, which brakes on STALE_LIMIT) through the
+    1 s freeze: the same flags and the same true angles (to 1e-9 rad) as the Python controller
+    stepping in the same loop."""
+    from pidac.export.loader import simulate_with
+    sc = _freeze("fig7-pidac-vertical-tuned", 3.37, 1.0)
+    _, c = exported(sc)
+    res_c = simulate_with(sc, c)
+    res_py = simulate_with(sc, pidac.Controller.from_scenario(sc))
+    assert np.any(np.asarray(res_py.flags) & LIMIT)
+    np.testing.assert_array_equal(res_c.flags, res_py.flags)
+    np.testing.assert_allclose(res_c.theta, res_py.theta, atol=1e-9, rtol=0)
