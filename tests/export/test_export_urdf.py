@@ -48,3 +48,22 @@ def test_panda_pidac_closed_loop_rms_matches_python():
     rc = np.array(simulate_with("panda-pidac", c).summary()["rms_error"])
     rp = np.array(pidac.simulate("panda-pidac").summary()["rms_error"])
     assert np.all(np.abs(rc - rp) <= 0.01 * rp), (rc, rp)
+
+
+@pytest.mark.parametrize("seconds", [0.1, 1.0])
+def test_panda_lockstep_through_a_frozen_encoder(seconds):
+    """The stale-reading check on 7 joints: the same τ, σ̂ and flags (STALE, STALE_LIMIT) as the
+    Python controller through a freeze at 3.37 s (a time no built-in uses)."""
+    sc = pidac.load_scenario("panda-pidac-si").with_(faults={"freeze_start": 3.37, "freeze_end": 3.37 + seconds})
+    r = record(sc)
+    _, c = exported(sc)
+    K = r["t"].shape[0]
+    tau, sig, flags = np.zeros((K, c.n)), np.zeros((K, c.p)), np.zeros(K, dtype=np.int64)
+    for k in range(K):
+        tau[k] = c.step(r["q"][k], r["t"][k])
+        sig[k], flags[k] = c.sigma, int(c.flags)
+    assert_rel(tau, r["tau"], RTOL, f"freeze {seconds} s: τ")
+    assert_rel(sig, r["sigma"], RTOL, f"freeze {seconds} s: σ̂")
+    np.testing.assert_array_equal(flags, r["flags"])
+    assert np.any(flags & int(pidac.Flag.STALE))
+    assert np.any(flags & int(pidac.Flag.STALE_LIMIT)) == (seconds > sc.controller.stale_limit)
