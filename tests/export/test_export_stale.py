@@ -102,3 +102,36 @@ def test_closed_loop_with_the_brake_matches_python():
     assert np.any(np.asarray(res_py.flags) & LIMIT)
     np.testing.assert_array_equal(res_c.flags, res_py.flags)
     np.testing.assert_allclose(res_c.theta, res_py.theta, atol=1e-9, rtol=0)
+
+
+@pytest.mark.parametrize("name", ["fig7-pidac-vertical-tuned", "fig8-pidac-si-vertical-tuned",
+                                  "fig8-pidac-si-improved"])
+def test_a_spike_inside_a_freeze_and_a_thaw_after_the_limit(name):
+    """Scripted angles (a fault-free run's, frozen 1.0-1.2 s with a 0.5 rad spike at 1.1 s, then
+    frozen 2.0-2.5 s, past the limit) into the Python controller and the C, alternating PFX_step
+    and PFX_step_ref: the same τ and flags every sample (GLITCH | STALE at the spike), σ̂ at the end."""
+    dt = pidac.load_scenario(name).simulation.dt
+    q = pidac.simulate(name, t_end=3.0).theta.copy()
+    t = np.arange(len(q)) * dt
+    for a, b in ((1.0, 1.2), (2.0, 2.5)):
+        i, j = int(np.searchsorted(t, a)), int(np.searchsorted(t, b))
+        q[i:j] = q[i - 1]
+    spike = int(np.searchsorted(t, 1.1))
+    q[spike] += 0.5
+    py = pidac.Controller.from_scenario(name)
+    _, c = exported(name)
+    seen = 0
+    for k, qk in enumerate(q):
+        tp = py.step(qk, t[k])
+        if k % 2:
+            tc = c.step(qk, t[k])
+        else:
+            tc = np.zeros(c.n)
+            c.step_with_reference(qk, t[k], c.reference(t[k]), tc)
+        assert_rel(tc, tp, RTOL, f"{name}: τ at sample {k}")
+        assert int(c.flags) == int(py.flags), (k, c.flags, py.flags)
+        seen |= int(py.flags)
+        if k == spike:
+            assert py.flags & pidac.Flag.GLITCH and py.flags & pidac.Flag.STALE
+    assert seen & STALE and seen & LIMIT and seen & RESYNC
+    assert_rel(c.sigma, py.sigma, RTOL, f"{name}: σ̂")
