@@ -85,8 +85,9 @@ def generate_c(funcs, prefix: str, real: str = "double", *, cse: bool = True) ->
 
 
 def find_compiler() -> str | None:
-    """The C compiler: ``$CC`` or gcc or cc on the PATH, or None."""
-    for c in (os.environ.get("CC"), "gcc", "cc"):
+    """The C compiler: ``$CC``, else gcc, cc or clang on the PATH, or None (the one lookup for the
+    generated model code and the C export)."""
+    for c in (os.environ.get("CC"), "gcc", "cc", "clang"):
         if c and shutil.which(c):
             return shutil.which(c)
     return None

@@ -10,13 +10,13 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import shutil
 import subprocess
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from ..codegen.build import find_compiler
 from ..flags import Flag
 from .writer import ExportError
 
@@ -24,14 +24,6 @@ __all__ = ["CController", "load", "load_for", "build_shared", "find_compiler", "
 
 #: the warnings the exported C is held to (it must compile clean with them)
 STRICT_FLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror")
-
-
-def find_compiler() -> str | None:
-    """The system's C compiler ($CC, else cc, gcc or clang on the PATH), or None."""
-    for c in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        if c and shutil.which(c):
-            return shutil.which(c)
-    return None
 
 
 def _meta(path: Path) -> dict:

@@ -299,7 +299,7 @@ def _memory(ctl, dims: dict, real: str, model_files: dict) -> dict:
 def _code_size(files: dict, sources) -> str:
     """``size`` of the objects (text + data + bss), compiled here with -O3 when a compiler is found."""
     import subprocess
-    from .loader import find_compiler
+    from ..codegen.build import find_compiler
     cc = find_compiler()
     if cc is None or shutil.which("size") is None:
         return "not measured at export (no C compiler or `size` found): run `size` on the objects."
