@@ -18,28 +18,15 @@ import numpy as np
 from .._jit import njit
 from ..codegen.ccall import call3
 from ..models.paper_arm import FRICTION_CODES, _fric
+from .native import clip_torque
 from .pinocchio import check_sampling
 
-__all__ = ["CompiledUrdfPlant", "clip_torque_n", "plant_workspace", "urdf_rk4_advance"]
+__all__ = ["CompiledUrdfPlant", "plant_workspace", "urdf_rk4_advance"]
 
 
 def plant_workspace(n: int) -> np.ndarray:
     """The scratch of :func:`urdf_rk4_advance`: (8, 2n)."""
     return np.zeros((8, 2 * n))
-
-
-@njit(inline="always")
-def clip_torque_n(tau, lim):
-    """Saturate ``tau`` (n,) in place to ±lim (inf: no limit); True if clipped."""
-    hit = False
-    for j in range(tau.shape[0]):
-        if tau[j] > lim[j]:
-            tau[j] = lim[j]
-            hit = True
-        elif tau[j] < -lim[j]:
-            tau[j] = -lim[j]
-            hit = True
-    return hit
 
 
 @njit(inline="always")
@@ -84,7 +71,7 @@ def urdf_rk4_advance(addr, x, tau, mp, fv, fc, mode, eps, h, nsub, wk):
 def _step(addr, x, tau, lim, mp, fv, fc, mode, eps, h, nsub, wk, applied):
     for j in range(tau.shape[0]):
         applied[j] = tau[j]
-    clip_torque_n(applied, lim)
+    clip_torque(applied, lim)
     urdf_rk4_advance(addr, x, applied, mp, fv, fc, mode, eps, h, nsub, wk)
 
 

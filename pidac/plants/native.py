@@ -23,9 +23,9 @@ __all__ = ["NativePlant", "rk4_advance", "clip_torque"]
 
 @njit
 def clip_torque(tau, lim):
-    """Saturate ``tau`` (2,) in place to ±lim; lim[j] = inf means no limit. Returns True if clipped."""
+    """Saturate ``tau`` (n,) in place to ±lim; lim[j] = inf means no limit. Returns True if clipped."""
     hit = False
-    for j in range(2):
+    for j in range(tau.shape[0]):
         if tau[j] > lim[j]:
             tau[j] = lim[j]
             hit = True

@@ -16,7 +16,8 @@ from ..blocks.reference import reference_into
 from ..control.layout import PS, C, W
 from ..control.model_step import model_step_arrays
 from ..flags import Flag
-from ..plants.compiled_urdf import clip_torque_n, urdf_rk4_advance
+from ..plants.compiled_urdf import urdf_rk4_advance
+from ..plants.native import clip_torque
 from .faults import actuator_delay, jitter_interval, sensor_read
 from .loop import _BRAKE, _STALE_LIMIT, _log
 from .monitor import monitor_nonfinite, monitor_sample
@@ -60,7 +61,7 @@ def run_compiled_model(P, S, L, rp, rtab, fp, rnd, ev_t, ev_sigma, ev_mp, arm_tr
         for j in range(n):
             L.last_cmd[j] = L.cmd[j]
         actuator_delay(fp, L.ring, ev[0:1], L.cmd, L.tau)
-        clip_torque_n(L.tau, lim)
+        clip_torque(L.tau, lim)
         if k % stride == 0:
             _log(logs, k // stride, t, x, L.ref, L.tau, sigma, flags)
         bad = monitor_sample(mon, k, flags, L.ref, x, L.tau, sigma, Pc) if checks else False
