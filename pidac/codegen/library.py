@@ -45,9 +45,9 @@ def _notice(msg: str) -> None:
         print(f"pidac: notice: {msg}; the model runs on the Python path", file=sys.stderr)
 
 
-def library_for(model):
-    """The CompiledModel of ``model`` (memoized by :func:`model_key`), or None (one notice)."""
-    key = model_key(model)
+def _memoized(key, functions: str, model, prefix: str):
+    """The CompiledModel of ``pidac.codegen.functions.<functions>(model)`` under ``key`` (built and
+    loaded once a process), or None with one notice where the codegen extra or a compiler is missing."""
     if key in _LIBS:
         return _LIBS[key]
     why = unavailable_reason()
@@ -55,14 +55,20 @@ def library_for(model):
         _notice(why)
         return None
     from .build import compile_and_load, find_compiler
-    from .functions import model_functions
     if find_compiler() is None:
         _notice("no C compiler found")
         _LIBS[key] = None
         return None
-    lib = compile_and_load(model_functions(model), "pidac_" + ("paper" if key[0] == "paper" else "urdf"))
+    from . import functions as fn          # imports casadi: only once it is known to be there
+    lib = compile_and_load(getattr(fn, functions)(model), prefix)
     _LIBS[key] = lib
     return lib
+
+
+def library_for(model):
+    """The CompiledModel of ``model`` (memoized by :func:`model_key`), or None (one notice)."""
+    key = model_key(model)
+    return _memoized(key, "model_functions", model, "pidac_" + ("paper" if key[0] == "paper" else "urdf"))
 
 
 def plant_key(model) -> tuple:
@@ -73,19 +79,4 @@ def plant_key(model) -> tuple:
 
 def plant_library_for(model):
     """The CompiledModel of :func:`pidac.codegen.functions.plant_functions` (memoized), or None."""
-    key = ("plant",) + plant_key(model)
-    if key in _LIBS:
-        return _LIBS[key]
-    why = unavailable_reason()
-    if why is not None:
-        _notice(why)
-        return None
-    from .build import compile_and_load, find_compiler
-    from .functions import plant_functions
-    if find_compiler() is None:
-        _notice("no C compiler found")
-        _LIBS[key] = None
-        return None
-    lib = compile_and_load(plant_functions(model), "pidac_plant")
-    _LIBS[key] = lib
-    return lib
+    return _memoized(("plant",) + plant_key(model), "plant_functions", model, "pidac_plant")
