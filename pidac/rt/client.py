@@ -36,6 +36,7 @@ class ClientOptions:
     priority: int = 10
     cpus: tuple | None = None
     connect_timeout: float = 10.0
+    lockstep_timeout: float = 2.0   # lockstep: the longest wait for a reply (the plant waits too)
     figure: bool = True
 
 
@@ -80,7 +81,8 @@ def run_control(scenario, host: str, port: int, out=None,
     ctl = _controller(sc) if controller is None else controller
     if controller is not None:
         ctl.reset()
-    drv = UdpDriver(host, port, ctl.n, capacity=2 * samples + 1000)
+    drv = UdpDriver(host, port, ctl.n, capacity=2 * samples + 1000,
+                    lockstep_timeout=options.lockstep_timeout)
     load = [os.getloadavg()]
     try:
         with realtime(options.fifo, options.priority, options.cpus) as grant, gc_paused():

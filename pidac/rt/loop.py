@@ -37,7 +37,8 @@ from .timing import now_ns, sleep_until
 #: per-sample link and safety events, one bit each (RunLog.link)
 LINK_BITS = {"stale": 1, "late": 2, "duplicate": 4, "reordered": 8, "malformed": 16, "restart": 32,
              "commands_lost": 64, "server_watchdog": 128, "plant_diverged": 256, "safe_stop": 512,
-             "resume": 1024, "nonfinite_command": 2048, "relock": 4096, "overrun": 8192}
+             "resume": 1024, "nonfinite_command": 2048, "relock": 4096, "overrun": 8192,
+             "lockstep_timeout": 16384}
 
 __all__ = ["LINK_BITS", "LoopOptions", "RunLog", "run_loop"]
 

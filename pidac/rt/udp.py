@@ -15,7 +15,11 @@ Lost STATEs are the gaps in the received seqs of a session (:meth:`UdpDriver.sta
 sends nothing: the server keeps the last command anyway). ``brake()`` sends a BRAKE command.
 With no STATE for ``hello_interval`` the driver says HELLO again, so a restarted server starts a
 new session. In lockstep mode ``read()`` waits for the reply to the last command and repeats
-the command every ``retry`` seconds until it comes (at most ``lockstep_timeout``).
+the command every ``retry`` seconds until it comes, at most ``lockstep_timeout`` (default 2 s).
+The plant waits for the command in lockstep, so a slow reply (a loaded machine) changes nothing
+and the wait is long; only a server that stays silent that long is taken as gone (a
+``lockstep_timeout`` event), and then each later read waits just ``retry`` until a reply comes
+again, so a run against a dead server does not wait the full bound on every sample.
 
 Every unique STATE received is kept (session, seq, t, θ): the plant's true angles, for the
 tracking error.
@@ -41,7 +45,7 @@ class UdpDriver:
     """Driver over UDP to a :class:`pidac.rt.server.PlantServer` (see the module docstring)."""
 
     def __init__(self, host: str, port: int, n: int, *, capacity: int = 100_000,
-                 hello_interval: float = 0.05, retry: float = 0.005, lockstep_timeout: float = 0.05):
+                 hello_interval: float = 0.05, retry: float = 0.005, lockstep_timeout: float = 2.0):
         self.n = int(n)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.connect((host, int(port)))
@@ -55,6 +59,7 @@ class UdpDriver:
         self.status = 0
         self.lag_ns = -1
         self._answered = -1              # the seq the last command answered
+        self._overdue = False            # lockstep: the last reply never came within the bound
         self._last_cmd = b""
         self._last_state_ns = 0
         self._last_hello_ns = 0
@@ -230,8 +235,10 @@ class UdpDriver:
         return self.t, self.q
 
     def _await_reply(self) -> None:
-        """Lockstep: wait for the reply to the last command, repeating it every ``retry`` s."""
-        end = now_ns() + int(self.lockstep_timeout * 1e9)
+        """Lockstep: wait for the reply to the last command, repeating it every ``retry`` s
+        (module docstring: at most ``lockstep_timeout``, or ``retry`` once a reply was overdue)."""
+        start = now_ns()
+        end = start + int((self.retry if self._overdue else self.lockstep_timeout) * 1e9)
         while self.seq <= self._answered and now_ns() < end:
             nxt = min(end, now_ns() + int(self.retry * 1e9))
             while self.seq <= self._answered and wait_readable(self.sock, nxt):
@@ -239,6 +246,11 @@ class UdpDriver:
             if self.seq <= self._answered and self._last_cmd:
                 self.counts["retries"] += 1
                 self._send(self._last_cmd)
+        late = self.seq <= self._answered
+        if late and not self._overdue:
+            self._count("lockstep_timeouts", f"no reply to command {self._answered} within "
+                        f"{(now_ns() - start) / 1e9:.3g} s", "lockstep_timeout")
+        self._overdue = late
 
     def _command(self, mode: int, tau) -> None:
         """Send a COMMAND answering the newest STATE, once per STATE."""
