@@ -89,8 +89,8 @@ def test_children_end_when_parent_is_killed(how, backend, tmp_path):
         assert ready and parent.stdout.readline().strip() == "ready"
         t0 = time.monotonic()
         while time.monotonic() - t0 < 300 and parent.poll() is None:   # slow on a loaded machine
-            seen |= {p for p in _descendants(parent.pid) if _alive(p)}
-            live_kids = [p for p in _descendants(parent.pid) if _alive(p)]
+            live_kids = {p for p in _descendants(parent.pid) if _alive(p)}   # one scan: seen ⊇ it
+            seen |= live_kids
             if len(live_kids) >= want:
                 break
             time.sleep(0.1)
