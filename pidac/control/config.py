@@ -134,6 +134,12 @@ class ControllerConfig:
                               "zero, or zero and the brake (in pidac.simulate the brake locks the arm where "
                               "it is, as the plant server does; the real-time client: SafeStopPolicy.on_stale) "
                               "(not in the paper)", choices=("hold", "zero", "brake"))
+    stale_resume: str = param("latch", doc="after the safe output: latch keeps it, flag STALE_LIMIT up, until "
+                              "reset() (an encoder frozen past stale_limit is a fault to inspect, as a drive "
+                              "latches an encoder fault; the real-time client: SafeStopPolicy.stale_latch); "
+                              "thaw restarts the controller at the next changed reading, which may be far "
+                              "off the reference (both Panda designs diverged after a 1 s freeze at 9.83 s) "
+                              "(not in the paper)", choices=("latch", "thaw"))
     identification: IdentificationConfig = IdentificationConfig()
     law: LawConfig = LawConfig()
 

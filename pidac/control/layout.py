@@ -29,7 +29,7 @@ __all__ = ["CtlParams", "CtlState", "C", "W", "MISC", "PV", "JV", "RG", "PS", "p
 _SCALARS = ("kind", "mass_matrix", "mass_scale", "mhat_fallback", "memory", "lpf_position",
             "feedforward", "glitch_threshold", "glitch_resync", "angle_limit", "encoder_resolution",
             "encoder_rounding", "feedforward_at", "differentiator", "stale_detect", "stale_counts",
-            "stale_follow", "stale_error", "stale_limit", "stale_action", "sample_time")
+            "stale_follow", "stale_error", "stale_limit", "stale_action", "stale_resume", "sample_time")
 #: indices into ``cfg``
 C = enum.IntEnum("C", [(k.upper(), i) for i, k in enumerate(_SCALARS)])
 #: rows of the (len(W), n) per-joint array ``work``: signals of the sample, the blocks' per-joint

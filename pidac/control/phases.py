@@ -30,8 +30,9 @@ in :class:`pidac.control.controller.Controller`) and the rest is here:
      velocity and acceleration, the integral and filters go on), while a spike is rejected as
      before. Past ``stale_limit`` s of unchanged reading (flag ``STALE_LIMIT``) the output is
      the safe one (``stale_action``: hold τ(k-1), zero, or zero with the brake, which the
-     simulation loop and the real-time client apply) until the reading changes; that thaw is
-     checked against the frozen reading and restarts the differentiators.
+     simulation loop and the real-time client apply), latched until ``reset()``
+     (``stale_resume = "latch"``, the default) or, with "thaw", until the reading changes; that
+     thaw is checked against the frozen reading and restarts the differentiators.
   3. ESDS twice: θ̇_e = x2 of stage 1 fed θ_m; θ̈_e = x2 of stage 2 fed θ̇_e   (Eq. 2-3);
      or, with ``differentiator``, Levant's robust exact differentiator, a backward difference with
      a low-pass, or a Kalman filter on a constant-acceleration model (pidac.blocks.levant,
@@ -191,6 +192,8 @@ def _stale_check(cfg, ms, wk, qm, ref):
     """0: a fresh reading; 1: stale, qm ← θ_d - e0 (the prediction); 2: stale past the limit."""
     n = qm.shape[0]
     q_raw, nsame, v0, sd, e0 = wk[W.Q_RAW], wk[W.N_SAME], wk[W.V0], wk[W.SD], wk[W.E0]
+    if ms[MISC.STALE] == 2.0 and cfg[C.STALE_RESUME] == 0.0:
+        return 2                # latched until reset() (stale_resume = "latch")
     for j in range(n):
         if qm[j] != q_raw[j]:
             return 0

@@ -154,10 +154,11 @@ def _config_block(ctl, real: str) -> tuple[str, dict]:
         f("GLITCH_THRESHOLD", cfg[C.GLITCH_THRESHOLD]), f("GLITCH_RESYNC", cfg[C.GLITCH_RESYNC]),
         f("ESDS_H", ev[0] / int(ev[1])),
         "/* the stale check (PFXU_OPT_STALE, in PFX.h): sample period, counts, follow fraction, error,"
-        " limit; the safe output zero (1) or hold (0) */",
+        " limit; the safe output zero (1) or hold (0); latched until reset (1) or until a thaw (0) */",
         f("DT", cfg[C.SAMPLE_TIME]), f("STALE_COUNTS", cfg[C.STALE_COUNTS]),
         f("STALE_FOLLOW", cfg[C.STALE_FOLLOW]), f("STALE_ERROR", cfg[C.STALE_ERROR]),
         f("STALE_SECONDS", cfg[C.STALE_LIMIT]), i("STALE_ZERO", cfg[C.STALE_ACTION] != 0.0),
+        i("STALE_LATCH", cfg[C.STALE_RESUME] == 0.0),
         "/* low-pass [b0, b1, a1]; PID integral scale (T or 1) */",
         f("LPF_B0", P.lpf[0]), f("LPF_B1", P.lpf[1]), f("LPF_A1", P.lpf[2]),
         f("PID_SCALE", pid[0] if pid[1] == 0.0 else 1.0),

@@ -101,6 +101,9 @@ def add_parser(sub) -> None:
     for k, d in (("timeout", "brake"), ("loss", "brake"), ("fault", "brake"), ("stale", "brake")):
         c.add_argument(f"--on-{k}", choices=["hold", "zero", "brake"], default=d,
                        help=f"safe-stop action on {k} (default {d})")
+    c.add_argument("--stale-resume", action="store_true",
+                   help="resume after a stale-reading stop once readings come back (default: it holds "
+                        "until the run ends, as the controller's stale_resume = \"latch\")")
     c.add_argument("--loss-limit", type=_num("--loss-limit", 0, 100), default=2.0, metavar="PCT",
                    help="stop safely when more than this percentage of 250 samples is lost (default 2)")
     c.add_argument("--connect-timeout", type=_num("--connect-timeout", 0, 600, lo_open=True),
@@ -164,7 +167,8 @@ def _control(a) -> int:
         loop=LoopOptions(busy_ns=int(a.busy_wait * 1e3), window_ns=int(a.window * 1e3),
                          lead_ns=int(a.lead * 1e3)),
         policy=SafeStopPolicy(on_timeout=a.on_timeout, on_loss=a.on_loss, on_fault=a.on_fault,
-                              on_stale=a.on_stale, loss_limit=a.loss_limit / 100))
+                              on_stale=a.on_stale, stale_latch=not a.stale_resume,
+                              loss_limit=a.loss_limit / 100))
     ctl = None
     if a.controller_from:
         from ..export.loader import ExportError, load_for

@@ -30,7 +30,9 @@ The :class:`Supervisor` applies a :class:`SafeStopPolicy` every sample. It acts 
   count by default: the controller rides through a stale reading itself (it predicts the angle,
   :mod:`pidac.control.phases`);
 - the controller's ``STALE_LIMIT`` (a reading unchanged for longer than its ``stale_limit``):
-  ``on_stale`` (brake) at once.
+  ``on_stale`` (brake) at once, latched for the rest of the run with ``stale_latch`` (the
+  default, as the controller's ``stale_resume = "latch"``): the arm stopped while its reference
+  went on, and a resume would restart the controller far off it.
 
 A stop other than a single-sample hold puts the loop in the safe state; it resumes, with the
 controller reset (its memory is stale), after ``resume_samples`` consecutive fresh readings
@@ -99,6 +101,7 @@ class SafeStopPolicy:
     on_nonfinite: str = "hold"
     on_fault: str = "brake"
     on_stale: str = "brake"            # the controller's STALE_LIMIT
+    stale_latch: bool = True           # that stop never resumes by itself
     timeout: float = 0.02              # s without a fresh reading
     loss_window: int = 250             # samples
     loss_limit: float = 0.02           # fraction of the window
@@ -149,10 +152,14 @@ class Supervisor:
         self._need = policy.resume_samples
         self._resumed_at = -10**9
         self.stops = 0
+        self.latched = False                  # a stop that does not resume (stale_latch)
         self.events: list = []
 
     def _stop(self, reason: str, action: str) -> None:
-        """Enter (or stay in) the safe state for ``reason`` with ``action``; back off repeated stops."""
+        """Enter (or stay in) the safe state for ``reason`` with ``action``; back off repeated stops.
+        A latched stop keeps its action."""
+        if self.latched:
+            return
         if self.stopped is None:
             self.stops += 1
             if self._k - self._resumed_at < 2 * self._need:
@@ -190,6 +197,8 @@ class Supervisor:
             self._stop(f"{self._lost_sum} of the last {p.loss_window} samples lost", p.on_loss)
         elif self._burst_sum > p.burst_limit:
             self._stop(f"{self._burst_sum} of the last {p.burst_window} samples lost", p.on_loss)
+        if self.latched:
+            return self._action, False
         if self.stopped is not None:
             self._good = self._good + 1 if fresh else 0
             if (self._good >= self._need and self._lost_sum <= 0.5 * limit
@@ -212,6 +221,9 @@ class Supervisor:
             return _ACTIONS[p.on_nonfinite]
         if int(flags) & _STALE_LIMIT:
             self._stop("stale reading past the controller's stale_limit", p.on_stale)
+            if p.stale_latch and not self.latched:
+                self.latched = True
+                self.events.append(("latched", "the stale stop holds until the run ends (stale_latch)"))
             return self._action
         if int(flags) & p.fault_mask:
             self._fault_run += 1

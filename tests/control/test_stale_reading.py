@@ -187,3 +187,36 @@ def test_no_fault_free_paper_arm_scenario_raises_stale():
             assert k.size == 4 and np.all((r.t[k] > 4.1) & (r.t[k] < 4.15)), r.t[k]
             continue
         assert k.size == 0, (name, r.t[k][:5])
+
+
+def test_the_safe_output_is_latched_until_reset(tuned):
+    """stale_resume = "latch" (default): past the limit the flag and the brake hold after the thaw
+    (4.37 s) to the end, the arm locked where it stopped; reset() ends the latch. "thaw" restarts."""
+    sc = _freeze(tuned, 3.37, 1.0)
+    r = pidac.simulate(sc, t_end=6.0)
+    k = int(np.flatnonzero(r.flags & LIMIT)[0])
+    assert np.all(r.flags[k:] & LIMIT) and np.all(r.tau[k + 1:] == 0.0)
+    assert np.all(r.theta[k + 2:] == r.theta[k + 2]) and not r.summary()["diverged"]
+    thaw = pidac.simulate(_freeze(tuned, 3.37, 1.0, stale_resume="thaw"), t_end=6.0)
+    after = thaw.t > 4.37 + 0.05
+    assert not _any(thaw.flags[after], LIMIT) and np.array_equal(thaw.flags[:k + 1], r.flags[:k + 1])
+    ctl = Controller.from_scenario(sc)
+    q, f = r.theta, int(np.searchsorted(r.t, 3.37))
+    for i in range(k + 5):
+        ctl.step(q[min(i, f)], r.t[i])        # the reading frozen from 3.37 s on, as simulated
+    assert ctl.flags & LIMIT
+    ctl.step(q[f] + 0.01, r.t[k + 5])         # it changes: still latched
+    assert ctl.flags & LIMIT
+    ctl.reset()
+    ctl.step(q[0], 0.0)
+    assert not ctl.flags & LIMIT
+
+
+@pytest.mark.parametrize("name", ["panda-pidac", "panda-pidac-si", "ur5-pidac"])
+def test_a_1s_freeze_on_a_urdf_design_ends_in_the_latched_safe_output(name):
+    """The Panda designs diverged after the thaw of a 1 s freeze at 9.83 s when the controller
+    restarted ~1 rad off its reference (stale_resume = "thaw"); latched, none diverges."""
+    sc = pidac.load_scenario(name)
+    r = pidac.simulate(_freeze(sc, 9.83, 1.0))
+    k = np.flatnonzero(r.flags & LIMIT)
+    assert k.size and np.all(r.flags[k[0]:] & LIMIT) and not r.summary()["diverged"]

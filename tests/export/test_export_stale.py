@@ -2,7 +2,8 @@
 
 Lockstep through a frozen encoder: the C step is fed the measured angles the Python controller
 saw over a whole run with the encoder frozen (a 0.1 s freeze ridden through, a 1 s freeze that
-reaches the safe output under each stale_action) and must give the same τ, σ̂ and flags (the
+reaches the safe output under each stale_action, latched to the end or thawed under each
+stale_resume) and must give the same τ, σ̂ and flags (the
 STALE and STALE_LIMIT bits included), to 1e-12 relative per sample. The freeze times (3.37 s)
 are ones no built-in uses (as in tests/control/test_stale_reading.py). Without stale_detect the
 check is not compiled in: the C then has no STALE bit, as the Python controller.
@@ -31,8 +32,9 @@ CASES = {
     "fig8si-ride": ("fig8-pidac-si-vertical-tuned", 3.37, 0.1, {}),
     "fig7-limit-brake": ("fig7-pidac-vertical-tuned", 3.37, 1.0, {}),
     "fig8si-limit-brake": ("fig8-pidac-si-vertical-tuned", 3.37, 1.0, {}),
-    "fig7-limit-hold": ("fig7-pidac-vertical-tuned", 3.37, 1.0, {"stale_action": "hold"}),
-    "fig8si-limit-zero": ("fig8-pidac-si-vertical-tuned", 3.37, 1.0, {"stale_action": "zero"}),
+    "fig7-limit-hold": ("fig7-pidac-vertical-tuned", 3.37, 1.0, {"stale_action": "hold", "stale_resume": "thaw"}),
+    "fig8si-limit-zero": ("fig8-pidac-si-vertical-tuned", 3.37, 1.0, {"stale_action": "zero", "stale_resume": "thaw"}),
+    "fig7-limit-thaw": ("fig7-pidac-vertical-tuned", 3.37, 1.0, {"stale_resume": "thaw"}),
     "fig7-off": ("fig7-pidac-vertical-tuned", 3.37, 0.1, {"stale_detect": False}),
 }
 
@@ -61,7 +63,13 @@ def test_lockstep_through_a_frozen_encoder(case):
     np.testing.assert_array_equal(flags, r["flags"])
     k0 = int(np.searchsorted(r["t"], t0))
     k1 = int(np.searchsorted(r["t"], t0 + seconds + 0.05))
-    if ctl.get("stale_detect", True):
+    latched = seconds > sc.controller.stale_limit and sc.controller.stale_resume == "latch"
+    if latched:
+        # the safe output from the limit to the end of the run (stale_resume = "latch")
+        k = int(np.flatnonzero(flags & LIMIT)[0])
+        assert k0 < k < k1 and np.all(flags[k:] & (STALE | LIMIT) == STALE | LIMIT)
+        assert not np.any(flags[k:] & RESYNC)
+    elif ctl.get("stale_detect", True):
         # the check was exercised: flagged inside the freeze and only there, re-synced at the thaw
         k = np.flatnonzero(flags & STALE)
         assert k.size > 0 and k0 <= k[0] and k[-1] <= k1, (k[:3], k[-3:], k0, k1)

@@ -40,11 +40,11 @@ def sc():
     return pidac.load_scenario("fig7-pidac-vertical-tuned")
 
 
-def _run(sc, seconds):
+def _run(sc, seconds, **policy):
     t_end = 4.0
     drv = FrozenDriver(sc, 3.37, 3.37 + seconds)
     log = run_loop(drv, pidac.Controller.from_scenario(sc), round(t_end / sc.simulation.dt), sc.simulation.dt,
-                   SafeStopPolicy(timeout=1.0), FREE)
+                   SafeStopPolicy(timeout=1.0, **policy), FREE)
     return log
 
 
@@ -61,3 +61,21 @@ def test_a_long_freeze_brakes_at_the_stale_limit(sc):
     assert 3.37 + 0.3 - dt <= log.t[k] <= 3.37 + 0.3 + 3 * dt
     assert log.flags[k] & int(pidac.Flag.STALE_LIMIT)
     assert any("stale" in str(e) for e in log.events)
+
+
+def test_the_stale_stop_is_latched_to_the_end_of_the_run(sc):
+    """Default stale_latch: the brake holds after the thaw (3.87 s) to the last sample; one stop."""
+    log = _run(sc, 0.5)
+    k = int(np.flatnonzero(log.action == BRAKE)[0])
+    assert (log.action[k:] == BRAKE).all() and log.safe_stops == 1
+    assert not any(e[2] == "resume" for e in log.events) and any(e[2] == "latched" for e in log.events)
+
+
+def test_without_the_latch_the_loop_resumes_after_the_thaw(sc):
+    """stale_latch=False (the old behaviour): the loop resumes, the controller reset, after
+    resume_samples fresh packets, frozen angles or not (here at 3.77 s, inside the freeze)."""
+    log = _run(sc, 0.5, stale_latch=False)
+    resumed = [e for e in log.events if e[2] == "resume"]
+    k = int(np.flatnonzero(log.action == BRAKE)[0])
+    assert resumed and resumed[0][0] == k + SafeStopPolicy().resume_samples
+    assert log.action[-1] == STEP and log.reset[resumed[0][0]]
