@@ -18,7 +18,8 @@ in :class:`pidac.control.controller.Controller`) and the rest is here:
   2b. stale reading (``stale_detect``, not in the paper): no joint's reading has changed, and
      some joint j should have moved by more than ``stale_counts`` encoder counts since its own
      reading last changed, at the speed min(|v0_j|, |θ̇_d,j|) per sample (v0_j: its count rate
-     at that change, Δθ_m,j / samples since the change before), counted only while it follows
+     at that change, Δθ_m,j / samples since the change before), plus how far it was then ahead of
+     its reference (it may wait for the reference to catch up), counted only while it follows
      the command (v0_j of the sign of θ̇_d,j, |v0_j| ≥ ``stale_follow`` |θ̇_d,j|, and its error
      then within ``stale_error``), from ``stale_limit`` s after the (re)start (its transient). An
      arm at rest, commanded to rest, reversing or not following the command (a PID arm lagging
@@ -209,7 +210,7 @@ def _stale_check(cfg, ms, wk, qm, ref):
         bound = cfg[C.STALE_COUNTS] * cfg[C.ENCODER_RESOLUTION]
         over = False
         for j in range(n):
-            if sd[j] + _stale_motion(cfg, v0[j], ref[1, j], e0[j]) > bound:
+            if sd[j] + _stale_motion(cfg, v0[j], ref[1, j], e0[j]) > bound + _stale_lead(ref[1, j], e0[j]):
                 over = True
         if not over:
             return 0            # unchanged, as the motion allows
@@ -240,6 +241,17 @@ def _stale_motion(cfg, v0, dqd, e0):
     if v0 * cmd <= 0.0 or abs(v0) < cfg[C.STALE_FOLLOW] * abs(cmd) or abs(e0) > cfg[C.STALE_ERROR]:
         return 0.0
     return min(abs(v0), abs(cmd))
+
+
+@njit(inline="always")
+def _stale_lead(dqd, e0):
+    """How far [rad] a joint was ahead of its reference at its last change (0 if behind): it may
+    wait that much longer for the reference to catch up before it should move."""
+    if dqd > 0.0:
+        return max(0.0, -e0)
+    if dqd < 0.0:
+        return max(0.0, e0)
+    return 0.0
 
 
 @njit(inline="always")

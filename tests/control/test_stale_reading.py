@@ -171,22 +171,21 @@ def test_detection_off_leaves_a_fault_free_run_bit_identical(tuned):
     assert np.array_equal(a.flags, b.flags)
 
 
-def test_no_fault_free_paper_arm_scenario_raises_stale():
-    """Every built-in on the paper's arm, fault free: no STALE nor STALE_LIMIT. (Input-fault bits
+def test_no_fault_free_builtin_raises_stale():
+    """Every built-in, the URDF arms' too, fault free: no STALE nor STALE_LIMIT, and the same
+    angles and flags bit for bit as with the check off. (Input-fault bits
     raised before the stale check existed stay: the GLITCH of compare-indi, compare-tdc and the
-    diverging *-printed scenarios.) One measured exception: compare-indi-columns, 4 samples at
-    4.13 s, where joint 2 of the INDI baseline waits 9 mrad ahead of its reference, which a
-    frozen encoder cannot be told from; it is asserted as it is, so a change shows."""
+    diverging *-printed scenarios.) compare-indi-columns used to raise STALE for 4 samples at
+    4.13 s, where joint 2 of the INDI baseline waits 9 mrad ahead of its reference: a joint ahead
+    of its reference may now wait for it (phases._stale_lead)."""
     from pidac.sim.scenario import builtin_names
     for name in builtin_names():
-        if name.startswith(("ur5", "panda")):
-            continue
-        r = pidac.simulate(name)
+        sc = pidac.load_scenario(name)
+        r = pidac.simulate(sc)
         k = np.flatnonzero(r.flags & (STALE | LIMIT))
-        if name == "compare-indi-columns":
-            assert k.size == 4 and np.all((r.t[k] > 4.1) & (r.t[k] < 4.15)), r.t[k]
-            continue
         assert k.size == 0, (name, r.t[k][:5])
+        off = pidac.simulate(sc.with_(controller={"stale_detect": False}))   # detection costs nothing
+        assert np.array_equal(r.theta, off.theta) and np.array_equal(r.flags, off.flags), name
 
 
 def test_the_safe_output_is_latched_until_reset(tuned):
