@@ -7,7 +7,9 @@ RLS with forgetting factor λ (λ = 1 is the paper), for a regressor Λ (m × n)
     P_N = (P - K Λ P) / λ                  (Eq. 11 for λ = 1)
     σ_N = σ_{N-1} - K (Λ σ_{N-1} - τ)      (Eq. 10)
 
-P is symmetrized after every update (½(P + Pᵀ)) so rounding cannot make it indefinite; an
+P is symmetrized after every update (½(P + Pᵀ)) so rounding cannot make it indefinite (the
+wide order for many parameters forms P_N = (P - G Gᵀ)/λ, G = PΛᵀ L⁻ᵀ, S = L Lᵀ, on one triangle
+and mirrors it: symmetric by construction, :func:`_rls_wide`); an
 optional bound on trace(P) rescales P when forgetting with poor excitation would blow it up.
 After N updates σ_N is exactly the minimizer of
 
@@ -165,16 +167,22 @@ def _rls_core(lam, trace_max, sigma, P, Lam, tau, W, m, n):
 
 @njit
 def _rls_wide(lam, trace_max, sigma, P, Lam, tau, W):
-    """:func:`_rls_core` with the loops over the n parameters innermost (module equations).
+    """The module equations with the loops over the n parameters innermost, and S's Cholesky
+    factor L (S = L Lᵀ) used once: with G = PΛᵀ L⁻ᵀ,
 
-    The workspace W is read flat: (PΛᵀ)ᵀ (m, n), Kᵀ (m, n), chol(S) (m, m), the error (m), a
-    row buffer (n). PΛᵀ is taken as (Λ P)ᵀ, P being symmetric (it is symmetrized every update).
+        K (Λσ - τ) = G L⁻¹ (Λσ - τ),      K Λ P = G Gᵀ,
+
+    so P_N = (P - G Gᵀ)/λ is formed on its lower triangle and mirrored (symmetric by
+    construction, half the products of K (PΛᵀ)ᵀ symmetrized) and K is never formed.
+
+    The workspace W is read flat: (PΛᵀ)ᵀ (m, n), Gᵀ (m, n), L (m, m), the error (m), a row
+    buffer (n). PΛᵀ is taken as (Λ P)ᵀ, P being symmetric.
     """
     m, n = Lam.shape
     F = W.reshape(-1)
     o1, o2, o3, o4 = m * n, 2 * m * n, 2 * m * n + m * m, 2 * m * n + m * m + m
     PLt = F[0:o1].reshape((m, n))
-    Kt = F[o1:o2].reshape((m, n))
+    Gt = F[o1:o2].reshape((m, n))
     L = F[o2:o3].reshape((m, m))
     err = F[o3:o4]
     row = F[o4:o4 + n]
@@ -193,40 +201,37 @@ def _rls_wide(lam, trace_max, sigma, P, Lam, tau, W):
                 acc += Lam[a, k] * PLt[b, k]
             L[a, b] = acc
     _cholesky_in_place(L, m)
-    for a in range(m):                          # Kᵀ = S⁻¹ (PΛᵀ)ᵀ: forward, then back substitution
+    for a in range(m):                          # Gᵀ = L⁻¹ (PΛᵀ)ᵀ: forward substitution
         for i in range(n):
-            Kt[a, i] = PLt[a, i]
+            Gt[a, i] = PLt[a, i]
         for k in range(a):
             lk = L[a, k]
             for i in range(n):
-                Kt[a, i] -= lk * Kt[k, i]
+                Gt[a, i] -= lk * Gt[k, i]
         d = 1.0 / L[a, a]
         for i in range(n):
-            Kt[a, i] *= d
-    for a in range(m - 1, -1, -1):
-        for k in range(a + 1, m):
-            lk = L[k, a]
-            for i in range(n):
-                Kt[a, i] -= lk * Kt[k, i]
-        d = 1.0 / L[a, a]
-        for i in range(n):
-            Kt[a, i] *= d
-    e2 = _prior_error(Lam, sigma, tau, err, m, n)     # a-priori error and σ update (Eq. 10)
+            Gt[a, i] *= d
+    e2 = _prior_error(Lam, sigma, tau, err, m, n)     # a-priori error Λσ - τ
+    for a in range(m):                          # err ← L⁻¹ err, then σ -= G err (Eq. 10)
+        acc = err[a]
+        for k in range(a):
+            acc -= L[a, k] * err[k]
+        err[a] = acc / L[a, a]
     for a in range(m):
         ea = err[a]
         for i in range(n):
-            sigma[i] -= Kt[a, i] * ea
-    inv = 1.0 / lam                             # P ← (P - K (PΛᵀ)ᵀ)/λ, symmetrized (Eq. 11)
+            sigma[i] -= Gt[a, i] * ea
+    inv = 1.0 / lam                             # P ← (P - G Gᵀ)/λ (Eq. 11), lower triangle, mirrored
     tr = 0.0
     for i in range(n):
         for j in range(i + 1):
             row[j] = 0.0
         for a in range(m):
-            ki, pi = 0.5 * Kt[a, i], 0.5 * PLt[a, i]
+            gi = Gt[a, i]
             for j in range(i + 1):
-                row[j] += ki * PLt[a, j] + Kt[a, j] * pi
+                row[j] += gi * Gt[a, j]
         for j in range(i + 1):
-            v = (0.5 * (P[i, j] + P[j, i]) - row[j]) * inv
+            v = (P[i, j] - row[j]) * inv
             P[i, j] = v
             P[j, i] = v
         tr += P[i, i]

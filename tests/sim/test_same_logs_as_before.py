@@ -5,8 +5,11 @@ tests/data/golden_logs.json (written by tests/data/record_golden_logs.py) holds,
 scenario, the SHA-256 of its logged θ, τ, fault flags and σ̂ over the full run, its length, whether
 it diverged and its RMS and max error per joint; and the environment the digests hold for: the
 versions of the packages that can change a log's bits (``pidac.sim.provenance.PINNED``, pinned by
-constraints.txt), the C compiler of the URDF arms' generated model code, the machine architecture and whether the CPU has AVX-512 (NumPy dispatches its
-float64 transcendental functions by CPU: SVML on AVX-512).
+constraints.txt), the C compiler of the URDF arms' generated model code, the machine architecture, and
+whether the CPU has AVX-512. AVX-512 is recorded but not a reason to leave the bit comparison:
+measured, the 34 digests recorded on an AVX2 machine without AVX-512 were reproduced bit for bit on
+an AVX-512 one (AMD EPYC, 2026-12-24). The loop's kernels are numba's without fastmath and the
+generated C is built without -march=native or contraction, so the vector width does not enter.
 
 - Same environment: the digest must match exactly. The loop uses no BLAS (``pidac.fixed_la``,
   ``pidac.blocks.zoh``), so the BLAS kernel the CPU selects does not enter; .ci/run runs this file
@@ -35,16 +38,13 @@ MAX_TOL = 0.05        # relative, per joint
 
 
 def _differences(names: list[str]) -> list[str]:
-    """What differs from the recording among ``names`` (the packages a scenario depends on), the
-    machine architecture and AVX-512."""
+    """What differs from the recording among ``names`` (the packages a scenario depends on) and the
+    machine architecture."""
     env, rec = environment(), GOLDEN["environment"]
     now, then = dict(env["packages"], c_compiler=env["c_compiler"]), dict(rec["packages"], c_compiler=rec["c_compiler"])
     diff = [f"{k} {now.get(k)} (recorded {then.get(k)})" for k in names if now.get(k) != then.get(k)]
     if env["machine"] != rec["machine"]:
         diff.append(f"machine {env['machine']} (recorded {rec['machine']})")
-    if ("AVX512F" in env["cpu_features"]) != rec["avx512"]:
-        diff.append("AVX-512 " + ("present" if "AVX512F" in env["cpu_features"] else "absent")
-                    + " (recorded " + ("present" if rec["avx512"] else "absent") + ")")
     return diff
 
 
