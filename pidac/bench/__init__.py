@@ -115,6 +115,8 @@ def _rows(r: dict, quick: bool) -> list[dict]:
             _row("controller step in the loop, stale check off", b["step_loop_no_stale_us"], "µs", None, None,
                  None, f"with/without the check {b['ratio_stale_check']:.3f}x"),
         ]
+        rows += [_row(f"  phase: {k}", v, "µs", None, None, None, "difference of two variants, same run")
+                 for k, v in b.get("phase_us", {}).items()]
     if "bench_loop" in r:
         b = r["bench_loop"]
         h = b["t_end_s"]
@@ -281,6 +283,12 @@ def _rows_rooms(r: dict, quick: bool) -> list[dict]:
             _row("500 Hz over UDP, p99 period error", f["period_error_p99"] * 1e3, "ms", "<= 0.2 ms",
                  judge(f["period_error_p99"] <= 2e-4), None, ""),
         ]
+        for name, u in r["bench_rt"].get("urdf", {}).items():
+            rows.append(_row(f"500 Hz over UDP, {name}, missed", u["deadline_miss_fraction"] * 100, "%",
+                             "<= 0.1 %, no safe stop",
+                             judge(u["deadline_miss_fraction"] <= 1e-3 and u["safe_stops"] == 0), None,
+                             f"{u['deadline_misses']} of {u['samples']}, p99 period error "
+                             f"{u['period_error_p99'] * 1e3:.3f} ms, {u['safe_stops']} safe stops"))
     return rows
 
 

@@ -10,6 +10,11 @@ Side by side in one run, on the angles of a real closed-loop run of ``fig8-pidac
   the reference θ_d, θ̇_d, θ̈_d evaluated each sample as in the closed loop.
 - ``step_loop_no_stale``: the same with the stale-reading check off (``stale_detect = false``): the
   check's cost per sample is ``ratio_stale_check`` (with / without, same run, interleaved).
+- where the loop's sample goes, phase by phase (issue 24): the same replay, interleaved, with
+  the identification off (``step_loop_pidac``: sense with the ESDS, the DAC's M, PID and act) and
+  as plain PID (``step_loop_pid``: sense with the ESDS, PID and act), and the reference alone
+  (``reference_loop``). The differences are the DAC's model step and the identification phase
+  (Λ, RLS, the identifier's checks); the RLS update alone is ``bench_rls``'s figure.
 
 Run standalone: ``python -m pidac.bench.bench_controller [--quick] [--json FILE]``.
 """
@@ -45,7 +50,17 @@ def _loop_kernel():
             f |= paper_step_arrays(cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp, esds, sigma, Pc, rls_w,
                                    svf, id_ms, ms, wk, regs, M, psc, dz, qs, t, ref, out)
         return f
-    return replay
+
+    @njit
+    def reference_only(rp, rtab, n, dt):
+        """The reference θ_d, θ̇_d, θ̈_d alone, as the replay evaluates it each sample."""
+        ref = np.zeros((3, 2))
+        acc = 0.0
+        for k in range(n):
+            reference_into(rp, rtab, k * dt, ref)
+            acc += ref[2, 1]
+        return acc
+    return replay, reference_only
 
 
 def measure(quick: bool = False) -> dict:
@@ -59,7 +74,7 @@ def measure(quick: bool = False) -> dict:
     res = pidac.simulate(sc, t_end=t_end)
     q = np.ascontiguousarray(res.theta)
     n, dt = q.shape[0], sc.simulation.dt
-    replay = _loop_kernel()
+    replay, reference_only = _loop_kernel()
     m = min(n, 500)
     samples = [(np.ascontiguousarray(q[k]), k * dt) for k in range(m)]
 
@@ -69,6 +84,10 @@ def measure(quick: bool = False) -> dict:
     pool_loop = [pidac.Controller.from_scenario(sc) for _ in range(reps + 1)]
     sc_off = sc.with_(controller={"stale_detect": False})
     pool_off = [pidac.Controller.from_scenario(sc_off) for _ in range(reps + 1)]
+    sc_dac = sc.with_(controller={"identification": {"enabled": False}, "mass_matrix": "nominal"})
+    sc_pid = sc_dac.with_(controller={"kind": "pid"})
+    pools = {k: [pidac.Controller.from_scenario(x) for _ in range(reps + 1)]
+             for k, x in (("step_loop_pidac", sc_dac), ("step_loop_pid", sc_pid))}
 
     def py_steps():
         step = pool_py.pop().step
@@ -89,8 +108,18 @@ def measure(quick: bool = False) -> dict:
         c = pool_off.pop()
         replay(c.params, c.state, c._rp, c._rtab, q, dt)
 
+    def variant(key):
+        def run():
+            c = pools[key].pop()
+            replay(c.params, c.state, c._rp, c._rtab, q, dt)
+        return run
+
+    c0 = pool_loop[0]
+    reference_only(c0._rp, c0._rtab, 10, dt)          # compiled before the timing
     r = interleaved({"step_python": (py_steps, m), "step_stepper": (out_steps, m),
-                     "step_loop": (loop_steps, n), "step_loop_no_stale": (loop_off_steps, n)}, reps)
+                     "step_loop": (loop_steps, n), "step_loop_no_stale": (loop_off_steps, n),
+                     "step_loop_pidac": (variant("step_loop_pidac"), n), "step_loop_pid": (variant("step_loop_pid"), n),
+                     "reference_loop": (lambda: reference_only(c0._rp, c0._rtab, n, dt), n)}, reps)
     us = lambda s: s * 1e6  # noqa: E731
     out = {
         "step_python_us": us(r["step_python"]["median"]),
@@ -98,12 +127,20 @@ def measure(quick: bool = False) -> dict:
         "step_loop_us": us(r["step_loop"]["median"]),
         "step_loop_p10_p90_us": [us(r["step_loop"]["p10"]), us(r["step_loop"]["p90"])],
         "step_loop_no_stale_us": us(r["step_loop_no_stale"]["median"]),
+        "step_loop_pidac_us": us(r["step_loop_pidac"]["median"]),
+        "step_loop_pid_us": us(r["step_loop_pid"]["median"]),
+        "reference_loop_us": us(r["reference_loop"]["median"]),
         "sample_period_us": PAPER["sample_period_us"], "samples": n, "repetitions": reps,
     }
     out["budget_fraction_python"] = out["step_python_us"] / PAPER["sample_period_us"]
     out["budget_fraction_loop"] = out["step_loop_us"] / PAPER["sample_period_us"]
     out["ratio_python_over_stepper"] = ratio(out["step_python_us"], out["step_stepper_us"])
     out["ratio_stale_check"] = ratio(out["step_loop_us"], out["step_loop_no_stale_us"])
+    # the phases, as differences of the variants above (same angles, same run)
+    out["phase_us"] = {"reference": out["reference_loop_us"],
+                       "sense, ESDS, PID, act": out["step_loop_pid_us"] - out["reference_loop_us"],
+                       "DAC model step (M, Eq. 1)": out["step_loop_pidac_us"] - out["step_loop_pid_us"],
+                       "identification (Λ, RLS, checks)": out["step_loop_us"] - out["step_loop_pidac_us"]}
     out["ratio_period_over_stepper"] = ratio(PAPER["sample_period_us"], out["step_stepper_us"])
     return out
 

@@ -13,6 +13,10 @@ other processes share this 2-core machine and the figures depend on them.
 Targets (judged on the ``fifo`` run, not in quick mode): 20 s (60 s with ``large``), at most 0.1 % missed deadlines,
 p99 period error at most 0.2 ms, RMS within 10 % of the offline run on each joint.
 
+With ``large`` and Pinocchio installed, the UR5 and the Panda (``URDF_SCENARIOS``: the compiled
+URDF sample in the client, the generated plant in the server) also run 60 s with SCHED_FIFO
+(issue 22): at most 0.1 % missed deadlines and no safe stop; their p99 period error is reported.
+
 Run standalone: ``python -m pidac.bench.bench_rt [--quick] [--json FILE]``.
 """
 from __future__ import annotations
@@ -22,6 +26,7 @@ import os
 from pidac.bench._common import standalone
 
 SCENARIO = "fig8-pidac-si-vertical"
+URDF_SCENARIOS = ("ur5-pidac-si", "panda-pidac-si")
 TARGET = {"deadline_miss_fraction": 0.001, "period_error_p99": 2e-4, "rms_rel": 0.10}
 KEEP = ("samples", "deadline_misses", "deadline_miss_fraction", "skipped", "period_error_p50",
         "period_error_p99", "period_error_max", "compute_time_p50", "compute_time_p99", "lost",
@@ -62,9 +67,18 @@ def measure(quick: bool = False, large: bool = False) -> dict:
         "period_p99": fifo["period_error_p99"] <= TARGET["period_error_p99"],
         "rms": all(abs(x - 1) <= TARGET["rms_rel"] for x in fifo["rms_ratio"]),
     }
-    return {"scenario": SCENARIO, "fifo": fifo, "other": other, "targets": TARGET,
-            "met": None if quick else ok, "load_1_5_15_start": list(load0),
-            "load_1_5_15_end": list(os.getloadavg())}
+    out = {"scenario": SCENARIO, "fifo": fifo, "other": other, "targets": TARGET,
+           "met": None if quick else ok, "load_1_5_15_start": list(load0)}
+    if large and not quick and _have_urdf():
+        out["urdf"] = {name: _run(pidac.load_scenario(name), seconds, True) for name in URDF_SCENARIOS}
+    out["load_1_5_15_end"] = list(os.getloadavg())
+    return out
+
+
+def _have_urdf() -> bool:
+    """Whether the URDF extra (Pinocchio) is installed."""
+    from importlib.util import find_spec
+    return find_spec("pinocchio") is not None and find_spec("example_robot_data") is not None
 
 
 def main(argv=None):
