@@ -21,7 +21,8 @@ Measured in one run, side by side where compared (interleaved repetitions, media
   cores available, compiled and (``sweep_python_runs`` of them) on the Python path: wall time
   and runs per second.
 
-``quick``: short runs, few repetitions, a 4-run sweep (indicative only).
+``quick``: short runs, few repetitions, a 4-run sweep (indicative only). The default sweep is
+100 runs (about 17 s on 2 cores), ``large`` the issue's 1,000 (about 3 min).
 Run standalone: ``python -m pidac.bench.bench_codegen [--quick] [--json FILE]``.
 """
 from __future__ import annotations
@@ -212,7 +213,7 @@ def _sweep(runs: int, python_runs: int, t_end: float) -> dict:
     return o
 
 
-def measure(quick: bool = False, sweep_runs: int | None = None) -> dict:
+def measure(quick: bool = False, large: bool = False, sweep_runs: int | None = None) -> dict:
     """The figures of the module docstring (``quick``: indicative only)."""
     from pidac.models.robots import robot
     reps = 5 if quick else 21
@@ -220,7 +221,7 @@ def measure(quick: bool = False, sweep_runs: int | None = None) -> dict:
     out.update(_rls(reps, quick))
     out.update(_steps(reps, quick))
     out.update(_runs(quick))
-    n = sweep_runs if sweep_runs is not None else (4 if quick else 1000)
+    n = sweep_runs if sweep_runs is not None else (4 if quick else (1000 if large else 100))
     out.update(_sweep(n, 2 if quick else max(2, n // 50), 1.0 if quick else 15.0))
     out["targets"] = {"sample_loop_us": 10.0, "step_compiled_us": 15.0, "step_over_pin_regressor": 5.0,
                       "Y_us": 2.0, "M_us": 1.0, "rls_62x7_us": 5.0, "run_native_s": 1.2,

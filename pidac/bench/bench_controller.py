@@ -10,6 +10,9 @@ Side by side in one run, on the angles of a real closed-loop run of ``fig8-pidac
   the reference θ_d, θ̇_d, θ̈_d evaluated each sample as in the closed loop.
 - ``step_loop_no_stale``: the same with the stale-reading check off (``stale_detect = false``): the
   check's cost per sample is ``ratio_stale_check`` (with / without, same run, interleaved).
+- ``one_array_call``: a numba function that takes one array and returns one element, called
+  from Python (the dispatch floor of any compiled call); ``ratio_python_over_one_array_call`` is
+  one ``Controller.step`` in such calls (issue 24's target: at most 4).
 - where the loop's sample goes, phase by phase (issue 24): the same replay, interleaved, with
   the identification off (``step_loop_pidac``: sense with the ESDS, the DAC's M, PID and act) and
   as plain PID (``step_loop_pid``: sense with the ESDS, PID and act), and the reference alone
@@ -60,7 +63,11 @@ def _loop_kernel():
             reference_into(rp, rtab, k * dt, ref)
             acc += ref[2, 1]
         return acc
-    return replay, reference_only
+    @njit
+    def one_array(a):
+        """The least a compiled call from Python does: one array in, one element out."""
+        return a[0]
+    return replay, reference_only, one_array
 
 
 def measure(quick: bool = False) -> dict:
@@ -74,7 +81,7 @@ def measure(quick: bool = False) -> dict:
     res = pidac.simulate(sc, t_end=t_end)
     q = np.ascontiguousarray(res.theta)
     n, dt = q.shape[0], sc.simulation.dt
-    replay, reference_only = _loop_kernel()
+    replay, reference_only, one_array = _loop_kernel()
     m = min(n, 500)
     samples = [(np.ascontiguousarray(q[k]), k * dt) for k in range(m)]
 
@@ -116,10 +123,16 @@ def measure(quick: bool = False) -> dict:
 
     c0 = pool_loop[0]
     reference_only(c0._rp, c0._rtab, 10, dt)          # compiled before the timing
+    one_array(q[0])
+
+    def one_array_calls():
+        for qk, _ in samples:
+            one_array(qk)
     r = interleaved({"step_python": (py_steps, m), "step_stepper": (out_steps, m),
                      "step_loop": (loop_steps, n), "step_loop_no_stale": (loop_off_steps, n),
                      "step_loop_pidac": (variant("step_loop_pidac"), n), "step_loop_pid": (variant("step_loop_pid"), n),
-                     "reference_loop": (lambda: reference_only(c0._rp, c0._rtab, n, dt), n)}, reps)
+                     "reference_loop": (lambda: reference_only(c0._rp, c0._rtab, n, dt), n),
+                     "one_array_call": (one_array_calls, m)}, reps)
     us = lambda s: s * 1e6  # noqa: E731
     out = {
         "step_python_us": us(r["step_python"]["median"]),
@@ -130,12 +143,14 @@ def measure(quick: bool = False) -> dict:
         "step_loop_pidac_us": us(r["step_loop_pidac"]["median"]),
         "step_loop_pid_us": us(r["step_loop_pid"]["median"]),
         "reference_loop_us": us(r["reference_loop"]["median"]),
+        "one_array_call_us": us(r["one_array_call"]["median"]),
         "sample_period_us": PAPER["sample_period_us"], "samples": n, "repetitions": reps,
     }
     out["budget_fraction_python"] = out["step_python_us"] / PAPER["sample_period_us"]
     out["budget_fraction_loop"] = out["step_loop_us"] / PAPER["sample_period_us"]
     out["ratio_python_over_stepper"] = ratio(out["step_python_us"], out["step_stepper_us"])
     out["ratio_stale_check"] = ratio(out["step_loop_us"], out["step_loop_no_stale_us"])
+    out["ratio_python_over_one_array_call"] = ratio(out["step_stepper_us"], out["one_array_call_us"])
     # the phases, as differences of the variants above (same angles, same run)
     out["phase_us"] = {"reference": out["reference_loop_us"],
                        "sense, ESDS, PID, act": out["step_loop_pid_us"] - out["reference_loop_us"],

@@ -76,9 +76,15 @@ def measure(quick: bool = False, large: bool = False) -> dict:
 
 
 def _have_urdf() -> bool:
-    """Whether the URDF extra (Pinocchio) is installed."""
+    """Whether the URDF extra is installed (Pinocchio and example-robot-data's files)."""
     from importlib.util import find_spec
-    return find_spec("pinocchio") is not None and find_spec("example_robot_data") is not None
+
+    from pidac.models.robots import RobotDataMissing, robots_dir
+    try:
+        robots_dir()
+    except RobotDataMissing:
+        return False
+    return find_spec("pinocchio") is not None
 
 
 def main(argv=None):
