@@ -26,48 +26,48 @@ from __future__ import annotations
 
 import numpy as np
 
+from pidac._jit import njit
 from pidac.bench._common import PAPER, interleaved, ratio, standalone
+from pidac.blocks.reference import reference_into
+from pidac.control.paper_step import paper_step_arrays
 
 SCENARIO = "fig8-pidac-si-vertical"
 
 
-def _loop_kernel():
-    from pidac._jit import njit
-    from pidac.blocks.reference import reference_into
-    from pidac.control.paper_step import paper_step_arrays
+@njit
+def _replay(P, S, rp, rtab, q, dt):
+    """The controller alone over recorded angles, as the closed loop calls it."""
+    cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp = P
+    esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc, dz = S
+    ref = np.zeros((3, 2))
+    qs = np.zeros(2)
+    out = np.zeros(2)
+    f = 0
+    for k in range(q.shape[0]):
+        t = k * dt
+        reference_into(rp, rtab, t, ref)
+        qs[0] = q[k, 0]
+        qs[1] = q[k, 1]
+        f |= paper_step_arrays(cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp, esds, sigma, Pc, rls_w,
+                               svf, id_ms, ms, wk, regs, M, psc, dz, qs, t, ref, out)
+    return f
 
-    @njit
-    def replay(P, S, rp, rtab, q, dt):
-        """The controller alone over recorded angles, as the closed loop calls it."""
-        cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp = P
-        esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc, dz = S
-        ref = np.zeros((3, 2))
-        qs = np.zeros(2)
-        out = np.zeros(2)
-        f = 0
-        for k in range(q.shape[0]):
-            t = k * dt
-            reference_into(rp, rtab, t, ref)
-            qs[0] = q[k, 0]
-            qs[1] = q[k, 1]
-            f |= paper_step_arrays(cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp, esds, sigma, Pc, rls_w,
-                                   svf, id_ms, ms, wk, regs, M, psc, dz, qs, t, ref, out)
-        return f
 
-    @njit
-    def reference_only(rp, rtab, n, dt):
-        """The reference θ_d, θ̇_d, θ̈_d alone, as the replay evaluates it each sample."""
-        ref = np.zeros((3, 2))
-        acc = 0.0
-        for k in range(n):
-            reference_into(rp, rtab, k * dt, ref)
-            acc += ref[2, 1]
-        return acc
-    @njit
-    def one_array(a):
-        """The least a compiled call from Python does: one array in, one element out."""
-        return a[0]
-    return replay, reference_only, one_array
+@njit
+def _reference_only(rp, rtab, n, dt):
+    """The reference θ_d, θ̇_d, θ̈_d alone, as the replay evaluates it each sample."""
+    ref = np.zeros((3, 2))
+    acc = 0.0
+    for k in range(n):
+        reference_into(rp, rtab, k * dt, ref)
+        acc += ref[2, 1]
+    return acc
+
+
+@njit
+def _one_array(a):
+    """The least a compiled call from Python does: one array in, one element out."""
+    return a[0]
 
 
 def measure(quick: bool = False) -> dict:
@@ -81,7 +81,7 @@ def measure(quick: bool = False) -> dict:
     res = pidac.simulate(sc, t_end=t_end)
     q = np.ascontiguousarray(res.theta)
     n, dt = q.shape[0], sc.simulation.dt
-    replay, reference_only, one_array = _loop_kernel()
+    replay, reference_only, one_array = _replay, _reference_only, _one_array   # module level: numba caches them
     m = min(n, 500)
     samples = [(np.ascontiguousarray(q[k]), k * dt) for k in range(m)]
 
