@@ -128,3 +128,37 @@ def test_nominal_feedforward_option_checks():
     with pytest.raises(ValueError, match="need \\[controller.identification\\] enabled"):
         ControllerConfig(feedforward="gravity")                              # identified: needs the identifier
     assert ControllerConfig(feedforward="gravity", feedforward_source="nominal").feedforward == "gravity"
+
+
+def test_home_of_a_continuous_joint_is_zero_without_a_warning():
+    """A continuous joint (limits ±inf, the Kinova's) gets 0, a limited one the middle of its
+    limits, and no NumPy warning reaches the output (inf - inf used to be averaged)."""
+    import types
+    import warnings
+
+    from pidac.analysis.arm_design import _home
+    model = types.SimpleNamespace(position_limits=np.array([[-1.0, 2.0], [-np.inf, np.inf], [0.5, 1.5]]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        q, why = _home(model, None)
+    assert q.tolist() == [0.5, 0.0, 1.0] and "middle" in why
+
+
+def test_design_md_marks_a_margin_below_its_floor(tmp_path):
+    """The search checks the floors at two postures; the full analysis can find less, and
+    design.md says so in the row (the Panda's PID baseline: phase margin 7.9° against 15°)."""
+    from pidac.analysis.arm_design import ArmDesign, DesignedController
+    from pidac.analysis.arm_design_files import write_reports
+
+    def one(kind, pm):
+        return DesignedController(kind=kind, path=f"a-{kind}.toml", scale=0.35, kp_ratio=1.0, kp=(1.0,), ki=(1.0,),
+                                  kd=(1.0,), lpf_cutoff_hz=2.0, stable=True, gain_margin_db=6.0,
+                                  phase_margin_deg=pm, delay_margin_samples=1.8, torque_noise=0.2)
+    d = ArmDesign(name="a", urdf="a.urdf", n=1, joint_names=("j1",), delay=1, home=(0.0,), amplitude=(0.1,),
+                  payload_frame="tool0", payload=(0.1, 0.3), choices=(), rule={"lam": [1.0], "rho": 1.0, "kd": [1.0]},
+                  designs={"pid": one("pid", 7.9), "pidac": one("pidac", 30.6)}, floors=(1.5, 3.0, 15.0))
+    write_reports(tmp_path, d)
+    rows = {line.split("|")[1].strip(): line for line in (tmp_path / "design.md").read_text().splitlines()
+            if line.startswith("| `a-")}
+    assert "| 7.9 BELOW |" in rows["`a-pid.toml`"] and "BELOW" not in rows["`a-pidac.toml`"]
+    assert json.loads((tmp_path / "design.json").read_text())["floors"] == [1.5, 3.0, 15.0]
