@@ -140,16 +140,24 @@ class Controller:
         self._no_static = np.zeros((self.n, p))
         self._arm_diag = np.diag(self.params.jvec[JV.ARM])
         self._t_projected, self._sigma_projected, self._t_now = -math.inf, None, 0.0
+        self._fn = None        # the compiled entry of step(), resolved at its first call (_entry)
         if self._lib is not None:
             self._fa = addresses(self._lib)
             self._cb = np.zeros(scratch_size(self.n, p))
+
+    def _entry(self):
+        """The compiled entry point of :meth:`step`, compiled (or loaded from numba's cache) at
+        the first step, not at construction: a simulation runs the sample inside its own compiled
+        loop and never calls it (compiling it there doubled the first ``pidac run``'s compile)."""
+        if self._lib is not None:
             self._fn = compiled_entry(model_step_flat, (
                 self._pb, self._lp, self._sb, self._ls, self._dims, self._rp, self._rtab, self._fa, self._cb,
                 np.zeros(self.n), 0.0, self._tau))
-        elif self._compiled:
+        else:
             self._fn = compiled_entry(paper_step_flat, (
                 self._pb, self._lp, self._sb, self._ls, self._dims, self._rp, self._rtab, np.zeros(self.n),
                 0.0, self._tau))
+        return self._fn
 
     def __init_subclass__(cls, *, kinds=(), **kw):
         """A subclass declared ``class C(Controller, kinds=(...))`` runs those ``[controller]``
@@ -251,11 +259,13 @@ class Controller:
             raise ValueError(f"out must be a writeable, C-contiguous float64 array of shape ({self.n},)")
         t = float(t)
         if self._lib is not None:
-            self._flags = int(self._fn(self._pb, self._lp, self._sb, self._ls, self._dims, self._rp,
-                                       self._rtab, self._fa, self._cb, q, t, buf))
+            fn = self._fn or self._entry()
+            self._flags = int(fn(self._pb, self._lp, self._sb, self._ls, self._dims, self._rp,
+                                 self._rtab, self._fa, self._cb, q, t, buf))
         elif self._compiled:
-            self._flags = int(self._fn(self._pb, self._lp, self._sb, self._ls, self._dims, self._rp,
-                                       self._rtab, q, t, buf))
+            fn = self._fn or self._entry()
+            self._flags = int(fn(self._pb, self._lp, self._sb, self._ls, self._dims, self._rp,
+                                 self._rtab, q, t, buf))
         else:
             ref = self.state.work[W.REF0:W.REF0 + 3]
             reference_into(self._rp, self._rtab, t, ref)
