@@ -89,7 +89,7 @@ class ArmDesign:
     designs: dict = field(default_factory=dict)
     out: str = ""
     seconds: float = 0.0
-    floors: tuple = ()        # (delay margin [samples], gain margin [dB], phase margin [°]) asked for
+    floors: tuple = (MIN_DM, MIN_GM_DB, MIN_PM_DEG)   # (delay [samples], gain [dB], phase [°]) margins asked
 
     @property
     def min_delay_margin(self) -> float:
@@ -102,9 +102,9 @@ def _home(model, home):
     lim = model.position_limits
     if home is None:
         bounded = np.isfinite(lim).all(axis=1)      # a continuous joint's limits are ±inf
-        mid = np.zeros(lim.shape[0])
+        mid = np.clip(0.0, lim[:, 0], lim[:, 1])      # 0, or the finite bound of a one-sided limit
         mid[bounded] = lim[bounded].mean(axis=1)
-        return mid, "the middle of each joint's URDF limits (0 where a joint has none)"
+        return mid, "the middle of each joint's URDF limits (0 where a joint has none, within a one-sided one)"
     q = np.asarray(home, float).reshape(-1)
     if q.shape != (model.n,) or not np.all(np.isfinite(q)):
         raise ValueError(f"--home needs {model.n} finite values (one per joint: {', '.join(model.joint_names)}), "
@@ -210,7 +210,7 @@ def design(urdf, *, payload_frame: str, out, payload_mass: float | None = None, 
         d = ArmDesign(name=name, urdf=path, n=model.n, joint_names=tuple(model.joint_names), delay=delay,
                       home=task.home, amplitude=task.amplitude, payload_frame=payload_frame, payload=(mp, 3 * mp),
                       choices=tuple(choices), rule={"lam": rule.lam, "rho": rule.rho, "kd": rule.kd},
-                      designs=result, out=os.path.abspath(os.fspath(out)), floors=(MIN_DM, MIN_GM_DB, MIN_PM_DEG))
+                      designs=result, out=os.path.abspath(os.fspath(out)))
         d = dataclasses.replace(d, seconds=time.perf_counter() - t0)
         files.write_reports(staged, d)
     return dataclasses.replace(d, designs={k: dataclasses.replace(v, path=os.path.join(d.out, os.path.basename(v.path)))

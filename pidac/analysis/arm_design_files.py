@@ -145,7 +145,7 @@ def write_reports(folder: Path, d) -> None:
     for v in data["designs"].values():
         v["path"] = Path(v["path"]).name
     (Path(folder) / "design.json").write_text(to_json(data) + "\n")
-    dm, gm, pm = d.floors or (0.0, -math.inf, -math.inf)
+    dm, gm, pm = d.floors
     lines = [f"# Design of {d.name} ({d.n} joints: {', '.join(d.joint_names)})", "",
              f"URDF `{Path(d.urdf).name}`, payload at `{d.payload_frame}`, {d.payload[0]:g} kg then "
              f"{d.payload[1]:g} kg at 7.5 s. Margins with {d.delay} sample(s) of actuator delay, as "
@@ -160,16 +160,17 @@ def write_reports(folder: Path, d) -> None:
               f"delay margin >= {dm:g} samples, the gain margin >= {gm:g} dB and the phase margin >= {pm:g}° in "
               "the MIMO analysis at two postures of the task, and of those the largest scale, then the highest "
               "cut-off (PID: ratio). The table gives the full analysis along the task, which can find less; "
-              "a design is searched again below its scale where the delay margin falls short there, and a "
-              "gain or phase margin below its floor there is marked BELOW (a smaller scale does not raise it).",
+              "a design is searched again below its scale where the delay margin falls short there; a gain "
+              "or phase margin below its floor there is marked BELOW and not searched again (on the Panda's "
+              "PID baseline a smaller scale made the loop unstable).",
               "",
               "| design | c | K_p ratio | LPF [Hz] | K_d [N m s/rad] | gain margin [dB] | phase margin [°] | delay margin "
               "[samples] | torque noise [N m] | check run RMS [mrad] |", "|---|---|---|---|---|---|---|---|---|---|"]
     for k, v in d.designs.items():
         rms = fmt_vec(np.multiply(v.check_rms, 1e3), 3) + (" DIVERGED" if v.check_diverged else "") if v.check_rms else "—"
-        gm_s = f"{v.gain_margin_db:.2f}" + (" BELOW" if v.gain_margin_db < gm else "")
-        pm_s = f"{v.phase_margin_deg:.1f}" + (" BELOW" if v.phase_margin_deg < pm else "")
-        dm_s = f"{v.delay_margin_samples:.2f}" + (" BELOW" if v.delay_margin_samples < dm else "")
+        gm_s = f"{v.gain_margin_db:.2f}" + ("" if v.gain_margin_db >= gm else " BELOW")     # NaN too
+        pm_s = f"{v.phase_margin_deg:.1f}" + ("" if v.phase_margin_deg >= pm else " BELOW")
+        dm_s = f"{v.delay_margin_samples:.2f}" + ("" if v.delay_margin_samples >= dm else " BELOW")
         lines.append(f"| `{Path(v.path).name}` | {v.scale:g} | {v.kp_ratio:g} | {v.lpf_cutoff_hz:g} | {fmt_vec(v.kd)} | "
                      f"{gm_s} | {pm_s} | {dm_s} | {v.torque_noise:.3g} | {rms} |")
     (Path(folder) / "design.md").write_text("\n".join(lines) + "\n")

@@ -19,8 +19,11 @@ as a ratio; the figures are medians after a warm-up. Three sizes:
   target column is not judged;
 - the default (meant to take at most 3 min): every figure with its target, the pools and
   sweeps at a few hundred to 1,000 runs, a 20 s real-time run;
-- ``large=True`` (``--large``): the scale figures as well, the 10,000-run sweep and the 60 s
-  real-time run (several minutes).
+- ``large=True`` (``--large``): the scale figures as well, the 10,000-run sweep, the 1,000-run
+  Panda sweep and the 60 s real-time runs of the paper arm, the UR5 and the Panda (several minutes).
+
+The targets are the latest issues' (issue 24 for the paper arm's sample and run, 22 for the URDF
+arms, 23 for the exported C).
 
 Each figure is printed (on stderr) with its target as soon as its benchmark finishes; the
 whole table follows at the end.
@@ -105,20 +108,21 @@ def _rows(r: dict, quick: bool) -> list[dict]:
     if "bench_controller" in r:
         b = r["bench_controller"]
         rows += [
-            _row("controller step, Controller.step (copy)", b["step_python_us"], "µs", "<= 3 µs",
-                 judge(b["step_python_us"] <= 3.0), "fits 2 ms", f"{b['budget_fraction_python'] * 100:.2f} % of T"),
-            _row("controller step, Controller.step(out=)", b["step_stepper_us"], "µs", "<= 3 µs",
-                 judge(b["step_stepper_us"] <= 3.0), "fits 2 ms",
+            _row("controller step, Controller.step (copy)", b["step_python_us"], "µs", "<= 1.5 µs",
+                 judge(b["step_python_us"] <= 1.5), "fits 2 ms", f"{b['budget_fraction_python'] * 100:.2f} % of T"),
+            _row("controller step, Controller.step(out=)", b["step_stepper_us"], "µs", "<= 1.5 µs",
+                 judge(b["step_stepper_us"] <= 1.5), "fits 2 ms",
                  f"copy/out= {b['ratio_python_over_stepper']:.2f}x"),
             _row("  in calls of a one-array numba function", b["ratio_python_over_one_array_call"], "x", "<= 4x",
                  judge(b["ratio_python_over_one_array_call"] <= 4.0), None,
                  f"one such call {b['one_array_call_us']:.2f} µs"),
-            _row("controller step, inside the loop (+ref)", b["step_loop_us"], "µs", "<= 1 µs",
-                 judge(b["step_loop_us"] <= 1.0), "fits 2 ms", f"{b['budget_fraction_loop'] * 100:.3f} % of T"),
+            _row("controller step, inside the loop (+ref)", b["step_loop_us"], "µs", "<= 0.6 µs",
+                 judge(b["step_loop_us"] <= 0.6), "fits 2 ms", f"{b['budget_fraction_loop'] * 100:.3f} % of T"),
             _row("controller step in the loop, stale check off", b["step_loop_no_stale_us"], "µs", None, None,
                  None, f"with/without the check {b['ratio_stale_check']:.3f}x"),
         ]
-        rows += [_row(f"  phase: {k}", v, "µs", None, None, None, "difference of two variants, same run")
+        rows += [_row(f"  phase: {k}", v, "µs", None, None, None,
+                      "measured alone" if k == "reference" else "difference of two variants, same run")
                  for k, v in b.get("phase_us", {}).items()]
     if "bench_loop" in r:
         b = r["bench_loop"]
@@ -126,18 +130,19 @@ def _rows(r: dict, quick: bool) -> list[dict]:
         lab = f"{h:g} s PID-DAC+SI run"
         full = h == 15.0
         rows += [
-            _row(f"{lab}, simulate() wall", b["simulate_ms"], "ms", "<= 30 ms (15 s)",
-                 judge(full and b["simulate_ms"] <= 30.0), None,
+            _row(f"{lab}, simulate() wall", b["simulate_ms"], "ms", "<= 18 ms (15 s)",
+                 judge(full and b["simulate_ms"] <= 18.0), None,
                  f"{b['realtime_factor_simulate']:.0f}x real time"),
-            _row("  same, OpenBLAS limited to 1 thread", b["simulate_blas1_ms"], "ms", "<= 30 ms (15 s)",
-                 judge(full and b["simulate_blas1_ms"] <= 30.0), None,
+            _row("  same, OpenBLAS limited to 1 thread", b["simulate_blas1_ms"], "ms", "<= 18 ms (15 s)",
+                 judge(full and b["simulate_blas1_ms"] <= 18.0), None,
                  f"{b['realtime_factor_simulate_blas1']:.0f}x real time"),
             _row("  the compiled loop alone", b["loop_ms"], "ms", None, None, None,
                  f"{b['realtime_factor_loop']:.0f}x real time, {b['loop_per_sample_us']:.2f} µs/sample"),
             _row("MuJoCo, same arm/horizon/0.1 ms, RK4", b["mujoco_rk4_ms"], "ms", ">= 10x pidac",
                  judge(b["ratio_mujoco_rk4_over_simulate"] >= 10.0), None,
                  f"MuJoCo/simulate {b['ratio_mujoco_rk4_over_simulate']:.1f}x, /loop {b['ratio_mujoco_rk4_over_loop']:.1f}x"),
-            _row("MuJoCo, same, Euler", b["mujoco_euler_ms"], "ms", None, None, None,
+            _row("MuJoCo, same, Euler", b["mujoco_euler_ms"], "ms", ">= 25x pidac",
+                 judge(full and b["ratio_mujoco_euler_over_simulate"] >= 25.0), None,
                  f"MuJoCo/simulate {b['ratio_mujoco_euler_over_simulate']:.1f}x"),
             _row("tanh shortcut exact on this libm", b["tanh_shortcut_exact"], "", "yes",
                  bool(b["tanh_shortcut_exact"]), None, ""),
@@ -287,7 +292,8 @@ def _rows_rooms(r: dict, quick: bool) -> list[dict]:
                  judge(f["period_error_p99"] <= 2e-4), None, ""),
         ]
         for name, u in r["bench_rt"].get("urdf", {}).items():
-            rows.append(_row(f"500 Hz over UDP, {name}, missed", u["deadline_miss_fraction"] * 100, "%",
+            path = "" if u.get("compiled_sample", True) else " (Python sample)"
+            rows.append(_row(f"500 Hz over UDP, {name}{path}, missed", u["deadline_miss_fraction"] * 100, "%",
                              "<= 0.1 %, no safe stop",
                              judge(u["deadline_miss_fraction"] <= 1e-3 and u["safe_stops"] == 0), None,
                              f"{u['deadline_misses']} of {u['samples']}, p99 period error "

@@ -70,7 +70,13 @@ def measure(quick: bool = False, large: bool = False) -> dict:
     out = {"scenario": SCENARIO, "fifo": fifo, "other": other, "targets": TARGET,
            "met": None if quick else ok, "load_1_5_15_start": list(load0)}
     if large and not quick and _have_urdf():
-        out["urdf"] = {name: _run(pidac.load_scenario(name), seconds, True) for name in URDF_SCENARIOS}
+        out["urdf"] = {}
+        for name in URDF_SCENARIOS:
+            sc_u = pidac.load_scenario(name)
+            r = _run(sc_u, seconds, True)
+            # the client's sample: compiled (generated model code) or the Python composition
+            r["compiled_sample"] = bool(pidac.Controller.from_scenario(sc_u).compiled)
+            out["urdf"][name] = r
     out["load_1_5_15_end"] = list(os.getloadavg())
     return out
 

@@ -7,9 +7,9 @@ RLS with forgetting factor λ (λ = 1 is the paper), for a regressor Λ (m × n)
     P_N = (P - K Λ P) / λ                  (Eq. 11 for λ = 1)
     σ_N = σ_{N-1} - K (Λ σ_{N-1} - τ)      (Eq. 10)
 
-P is symmetrized after every update (½(P + Pᵀ)) so rounding cannot make it indefinite (the
-wide order for many parameters forms P_N = (P - G Gᵀ)/λ, G = PΛᵀ L⁻ᵀ, S = L Lᵀ, on one triangle
-and mirrors it: symmetric by construction, :func:`_rls_wide`); an
+The core order symmetrizes P after every update (½(P + Pᵀ)) so rounding cannot make it
+indefinite; the wide order for many parameters forms P_N = (P - G Gᵀ)/λ, G = PΛᵀ L⁻ᵀ, S = L Lᵀ,
+from P's lower triangle and mirrors it (symmetric by construction, :func:`_rls_wide`); an
 optional bound on trace(P) rescales P when forgetting with poor excitation would blow it up.
 After N updates σ_N is exactly the minimizer of
 
@@ -48,9 +48,9 @@ def workspace_rows(n, m):
 def rls_update(lam, trace_max, sigma, P, Lam, tau, W):
     """One RLS update (Eq. 10-11) in place on sigma (n,), P (n, n).
 
-    W is the (:func:`workspace_rows` (n, m), m) workspace: rows [0, n) PΛᵀ, [n, 2n) K,
-    [2n, 2n+m) chol(S), row 2n+m the a-priori error Λσ - τ (the rest is the wide order's row
-    buffer). Returns ‖Λσ_{N-1} - τ‖².
+    W is the (:func:`workspace_rows` (n, m), m) workspace: in the core order rows [0, n) PΛᵀ,
+    [n, 2n) K, [2n, 2n+m) chol(S), row 2n+m the a-priori error Λσ - τ; the wide order reads it
+    flat (:func:`_rls_wide`). Returns ‖Λσ_{N-1} - τ‖².
 
     The arithmetic is :func:`_rls_core`; for the arm's regressor (m = 2 outputs, n = 9
     parameters) it is compiled with those sizes as constants, so the compiler unrolls the

@@ -102,10 +102,15 @@ class Controller:
         Run the sample as one compiled kernel (the paper's arm; a URDF arm with generated model
         code, see :func:`compiled_model_reason`) or as the phases composed from Python around
         the model's methods (any model). Default: compiled where it exists.
+    prepare : bool, optional
+        Compile (or load from numba's cache) the entry point of :meth:`step` now, so that the
+        first sample of a real-time loop does not wait for it (default). ``False`` defers it to
+        the first :meth:`step`: :func:`pidac.simulate` runs the sample inside its own compiled
+        loop and never calls it.
     """
 
     def __init__(self, config: ControllerConfig, model, *, dt: float, reference=None,
-                 compiled: bool | None = None):
+                 compiled: bool | None = None, prepare: bool = True):
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
         if config.model_payload is not None:
@@ -144,11 +149,13 @@ class Controller:
         if self._lib is not None:
             self._fa = addresses(self._lib)
             self._cb = np.zeros(scratch_size(self.n, p))
+        if prepare and self._compiled:
+            self._entry()
 
     def _entry(self):
-        """The compiled entry point of :meth:`step`, compiled (or loaded from numba's cache) at
-        the first step, not at construction: a simulation runs the sample inside its own compiled
-        loop and never calls it (compiling it there doubled the first ``pidac run``'s compile)."""
+        """The compiled entry point of :meth:`step`, compiled or loaded from numba's cache (at
+        construction, or with ``prepare=False`` at the first step: a simulation that compiled it
+        without calling it compiled the whole sample twice in the first ``pidac run``)."""
         if self._lib is not None:
             self._fn = compiled_entry(model_step_flat, (
                 self._pb, self._lp, self._sb, self._ls, self._dims, self._rp, self._rtab, self._fa, self._cb,
@@ -169,12 +176,13 @@ class Controller:
             _KIND_CLASSES[k] = cls
 
     @classmethod
-    def from_scenario(cls, scenario, *, reference=None, compiled: bool | None = None) -> "Controller":
+    def from_scenario(cls, scenario, *, reference=None, compiled: bool | None = None,
+                      prepare: bool = True) -> "Controller":
         """The controller a scenario describes (a built-in name, a TOML path or a Scenario), with
         its reference inside: a Controller for ``kind`` = pid or pidac, the registered subclass
         for the others (``pidac.control`` imports :mod:`pidac.control.law_controller`);
-        ``reference`` as :func:`pidac.sim.controller_inputs.reference_table`; ``compiled`` as in
-        the constructor."""
+        ``reference`` as :func:`pidac.sim.controller_inputs.reference_table`; ``compiled`` and
+        ``prepare`` as in the constructor."""
         from ..sim.controller_inputs import controller_arguments
         from ..sim.scenario import ScenarioError
         sc, kw = controller_arguments(scenario, reference)
@@ -183,7 +191,7 @@ class Controller:
         if klass is None:
             raise ScenarioError(f"{sc.name}: controller.kind = {kind!r} has no controller class")
         try:
-            return klass(**kw, compiled=compiled)
+            return klass(**kw, compiled=compiled, prepare=prepare)
         except ValueError as e:
             raise ScenarioError(f"{sc.name}: {e}") from None
 

@@ -77,7 +77,8 @@ class LawController(Controller, kinds=LAW_KINDS):
     rule's outcome).
     """
 
-    def __init__(self, config, model, *, dt: float, reference=None, compiled: bool | None = None):
+    def __init__(self, config, model, *, dt: float, reference=None, compiled: bool | None = None,
+                 prepare: bool = True):
         if config.kind not in LAW_KINDS:
             raise ValueError(f"LawController runs kinds {list(LAW_KINDS)}, got {config.kind!r}")
         if compiled:

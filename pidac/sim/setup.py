@@ -20,10 +20,11 @@ from .scenario import Scenario, ScenarioError
 __all__ = ["Run", "controller_from_scenario", "make_plant", "reference_table", "resolve", "setup_run"]
 
 
-def controller_from_scenario(scenario, *, reference=None, compiled: bool | None = None) -> Controller:
+def controller_from_scenario(scenario, *, reference=None, compiled: bool | None = None,
+                             prepare: bool = True) -> Controller:
     """The controller a scenario describes, with its reference inside
     (:meth:`pidac.control.controller.Controller.from_scenario`; ``compiled`` as there)."""
-    return Controller.from_scenario(scenario, reference=reference, compiled=compiled)
+    return Controller.from_scenario(scenario, reference=reference, compiled=compiled, prepare=prepare)
 
 
 def make_plant(scenario, *, compiled: bool | None = None):
@@ -95,7 +96,8 @@ def setup_run(scenario, *, reference=None, compiled: bool | None = None) -> Run:
     sc = resolve(scenario)
     s = sc.simulation
     n_samples = _n_samples(sc)
-    ctl = controller_from_scenario(sc, reference=reference, compiled=compiled)
+    # the loop runs the sample inside its own compiled kernel: step()'s entry only if it is called
+    ctl = controller_from_scenario(sc, reference=reference, compiled=compiled, prepare=False)
     arm = sc.arm.runtime()
     arms = [arm] + [arm.with_payload(p.mp) for p in sc.payload]
     _check_friction_step(sc, arms)

@@ -137,11 +137,12 @@ def test_home_of_a_continuous_joint_is_zero_without_a_warning():
     import warnings
 
     from pidac.analysis.arm_design import _home
-    model = types.SimpleNamespace(position_limits=np.array([[-1.0, 2.0], [-np.inf, np.inf], [0.5, 1.5]]))
+    model = types.SimpleNamespace(position_limits=np.array([[-1.0, 2.0], [-np.inf, np.inf], [0.5, 1.5],
+                                                            [0.2, np.inf], [-np.inf, -0.3]]))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         q, why = _home(model, None)
-    assert q.tolist() == [0.5, 0.0, 1.0] and "middle" in why
+    assert q.tolist() == [0.5, 0.0, 1.0, 0.2, -0.3] and "middle" in why     # one-sided: its finite bound
 
 
 def test_design_md_marks_a_margin_below_its_floor(tmp_path):

@@ -7,13 +7,14 @@ it diverged and its RMS and max error per joint; and the environment the digests
 versions of the packages that can change a log's bits (``pidac.sim.provenance.PINNED``, pinned by
 constraints.txt), the C compiler of the URDF arms' generated model code, the machine architecture, and
 whether the CPU has AVX-512. AVX-512 is recorded but not a reason to leave the bit comparison:
-measured, the 34 digests recorded on an AVX2 machine without AVX-512 were reproduced bit for bit on
-an AVX-512 one (AMD EPYC, 2026-12-24). The loop's kernels are numba's without fastmath and the
+measured, 31 digests recorded on an AVX2 machine without AVX-512 were reproduced bit for bit on an
+AVX-512 one (AMD EPYC, 2026-12-24); the other 3 (the URDF arms' identification, whose RLS order
+changed then) were recorded on the AVX-512 one. The loop's kernels are numba's without fastmath and the
 generated C is built without -march=native or contraction, so the vector width does not enter.
 
 - Same environment: the digest must match exactly. The loop uses no BLAS (``pidac.fixed_la``,
   ``pidac.blocks.zoh``), so the BLAS kernel the CPU selects does not enter; .ci/run runs this file
-  again under ``OPENBLAS_CORETYPE=Prescott`` and ``Haswell`` to check that.
+  again under the kernel OpenBLAS picks itself, ``Prescott`` and ``Haswell`` to check that.
 - Another environment (another MuJoCo, numba, Pinocchio ..., another CPU architecture or libm):
   bits may legitimately differ, so the run is compared by its measures, with a warning naming
   what differs: same length and divergence, the RMS error of each joint within ``RMS_TOL`` and the
