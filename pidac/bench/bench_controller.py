@@ -81,20 +81,16 @@ def measure(quick: bool = False) -> dict:
     res = pidac.simulate(sc, t_end=t_end)
     q = np.ascontiguousarray(res.theta)
     n, dt = q.shape[0], sc.simulation.dt
-    replay, reference_only, one_array = _replay, _reference_only, _one_array   # module level: numba caches them
     m = min(n, 500)
     samples = [(np.ascontiguousarray(q[k]), k * dt) for k in range(m)]
 
     # fresh controllers (restart at t = 0 each repetition), built before the timing
     pool_py = [pidac.Controller.from_scenario(sc) for _ in range(reps + 1)]
     pool_out = [pidac.Controller.from_scenario(sc) for _ in range(reps + 1)]
-    pool_loop = [pidac.Controller.from_scenario(sc) for _ in range(reps + 1)]
-    sc_off = sc.with_(controller={"stale_detect": False})
-    pool_off = [pidac.Controller.from_scenario(sc_off) for _ in range(reps + 1)]
     sc_dac = sc.with_(controller={"identification": {"enabled": False}, "mass_matrix": "nominal"})
-    sc_pid = sc_dac.with_(controller={"kind": "pid"})
-    pools = {k: [pidac.Controller.from_scenario(x) for _ in range(reps + 1)]
-             for k, x in (("step_loop_pidac", sc_dac), ("step_loop_pid", sc_pid))}
+    variants = {"step_loop": sc, "step_loop_no_stale": sc.with_(controller={"stale_detect": False}),
+                "step_loop_pidac": sc_dac, "step_loop_pid": sc_dac.with_(controller={"kind": "pid"})}
+    pools = {k: [pidac.Controller.from_scenario(x) for _ in range(reps + 1)] for k, x in variants.items()}
 
     def py_steps():
         step = pool_py.pop().step
@@ -107,31 +103,23 @@ def measure(quick: bool = False) -> dict:
         for qk, t in samples:
             step(qk, t, buf)
 
-    def loop_steps():
-        c = pool_loop.pop()
-        replay(c.params, c.state, c._rp, c._rtab, q, dt)
-
-    def loop_off_steps():
-        c = pool_off.pop()
-        replay(c.params, c.state, c._rp, c._rtab, q, dt)
-
-    def variant(key):
+    def replay_on(key):
+        """A fresh controller of variant ``key`` replayed over the recorded angles in the loop."""
         def run():
             c = pools[key].pop()
-            replay(c.params, c.state, c._rp, c._rtab, q, dt)
+            _replay(c.params, c.state, c._rp, c._rtab, q, dt)
         return run
 
-    c0 = pool_loop[0]
-    reference_only(c0._rp, c0._rtab, 10, dt)          # compiled before the timing
-    one_array(q[0])
+    c0 = pools["step_loop"][0]
+    _reference_only(c0._rp, c0._rtab, 10, dt)          # compiled before the timing
+    _one_array(q[0])
 
     def one_array_calls():
         for qk, _ in samples:
-            one_array(qk)
+            _one_array(qk)
     r = interleaved({"step_python": (py_steps, m), "step_stepper": (out_steps, m),
-                     "step_loop": (loop_steps, n), "step_loop_no_stale": (loop_off_steps, n),
-                     "step_loop_pidac": (variant("step_loop_pidac"), n), "step_loop_pid": (variant("step_loop_pid"), n),
-                     "reference_loop": (lambda: reference_only(c0._rp, c0._rtab, n, dt), n),
+                     **{k: (replay_on(k), n) for k in variants},
+                     "reference_loop": (lambda: _reference_only(c0._rp, c0._rtab, n, dt), n),
                      "one_array_call": (one_array_calls, m)}, reps)
     us = lambda s: s * 1e6  # noqa: E731
     out = {

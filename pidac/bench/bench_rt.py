@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import os
 
+from pidac.bench import _missing
 from pidac.bench._common import standalone
 
 SCENARIO = "fig8-pidac-si-vertical"
@@ -69,7 +70,7 @@ def measure(quick: bool = False, large: bool = False) -> dict:
     }
     out = {"scenario": SCENARIO, "fifo": fifo, "other": other, "targets": TARGET,
            "met": None if quick else ok, "load_1_5_15_start": list(load0)}
-    if large and not quick and _have_urdf():
+    if large and not quick and _missing("bench_urdf") is None:
         out["urdf"] = {}
         for name in URDF_SCENARIOS:
             sc_u = pidac.load_scenario(name)
@@ -79,18 +80,6 @@ def measure(quick: bool = False, large: bool = False) -> dict:
             out["urdf"][name] = r
     out["load_1_5_15_end"] = list(os.getloadavg())
     return out
-
-
-def _have_urdf() -> bool:
-    """Whether the URDF extra is installed (Pinocchio and example-robot-data's files)."""
-    from importlib.util import find_spec
-
-    from pidac.models.robots import RobotDataMissing, robots_dir
-    try:
-        robots_dir()
-    except RobotDataMissing:
-        return False
-    return find_spec("pinocchio") is not None
 
 
 def main(argv=None):
