@@ -266,14 +266,14 @@ class Controller:
         else:
             raise ValueError(f"out must be a writeable, C-contiguous float64 array of shape ({self.n},)")
         t = float(t)
-        if self._lib is not None:
+        if self._compiled:               # a URDF arm with generated model code (_lib) is always compiled
             fn = self._fn or self._entry()
-            self._flags = int(fn(self._pb, self._lp, self._sb, self._ls, self._dims, self._rp,
-                                 self._rtab, self._fa, self._cb, q, t, buf))
-        elif self._compiled:
-            fn = self._fn or self._entry()
-            self._flags = int(fn(self._pb, self._lp, self._sb, self._ls, self._dims, self._rp,
-                                 self._rtab, q, t, buf))
+            if self._lib is not None:
+                self._flags = int(fn(self._pb, self._lp, self._sb, self._ls, self._dims, self._rp,
+                                     self._rtab, self._fa, self._cb, q, t, buf))
+            else:
+                self._flags = int(fn(self._pb, self._lp, self._sb, self._ls, self._dims, self._rp,
+                                     self._rtab, q, t, buf))
         else:
             ref = self.state.work[W.REF0:W.REF0 + 3]
             reference_into(self._rp, self._rtab, t, ref)
