@@ -22,7 +22,7 @@ STEPS = 1000
 TOL = 1e-12
 
 
-def close(a, b, what):
+def assert_close(a, b, what):
     a, b = np.asarray(a), np.asarray(b)
     err = np.max(np.abs(a - b) / np.maximum(1.0, np.abs(b)))
     assert err <= TOL, f"{what}: {err:.3e}"
@@ -46,8 +46,8 @@ def test_ctc_equals_twin(n):
     for _ in range(STEPS):
         ref, qm, dq = inputs(rng, n)
         M, h = spd(rng, n), rng.standard_normal(n)
-        close(law.step(ref, qm, dq, M, h), twin.step(ref, qm, dq, M, h), "CTC τ")
-    close(law.state.I, twin.I, "CTC ∫e")
+        assert_close(law.step(ref, qm, dq, M, h), twin.step(ref, qm, dq, M, h), "CTC τ")
+    assert_close(law.state.I, twin.I, "CTC ∫e")
 
 
 @pytest.mark.parametrize("n", [2, 3])
@@ -58,7 +58,7 @@ def test_pd_gravity_equals_twin(n):
     for _ in range(STEPS):
         ref, qm, dq = inputs(rng, n)
         g = rng.standard_normal(n)
-        close(law.step(ref, qm, dq, g), twin.step(ref, qm, dq, g), "PD+g τ")
+        assert_close(law.step(ref, qm, dq, g), twin.step(ref, qm, dq, g), "PD+g τ")
 
 
 @pytest.mark.parametrize("n,delay", [(2, 0), (2, 1), (3, 0)])
@@ -70,7 +70,7 @@ def test_tdc_equals_twin(n, delay):
     for _ in range(STEPS):
         ref, qm, dq = inputs(rng, n)
         ddq, tp = rng.standard_normal(n) * 10, rng.standard_normal(n)
-        close(law.step(ref, qm, dq, ddq, tp), twin.step(ref, qm, dq, ddq, tp), "TDC τ")
+        assert_close(law.step(ref, qm, dq, ddq, tp), twin.step(ref, qm, dq, ddq, tp), "TDC τ")
 
 
 def _g0(rng, n):
@@ -96,8 +96,8 @@ def test_indi_equals_twin(n, estimate):
     for _ in range(STEPS):
         ref, qm, dq = inputs(rng, n)
         ddq, tp = rng.standard_normal(n) * 10, rng.standard_normal(n)
-        close(law.step(ref, qm, dq, ddq, tp), twin.step(ref, qm, dq, ddq, tp), "INDI τ")
-        close(law.state.G, twin.G, "INDI Ĝ")
+        assert_close(law.step(ref, qm, dq, ddq, tp), twin.step(ref, qm, dq, ddq, tp), "INDI τ")
+        assert_close(law.state.G, twin.G, "INDI Ĝ")
         assert law.flags == twin.flags == 0
         clamped += int(np.any(np.isclose(law.state.G, law.p.lo) | np.isclose(law.state.G, law.p.hi)))
     assert clamped > 0, "the clamp was never exercised"
@@ -116,10 +116,10 @@ def test_slotine_li_equals_twin(n, p):
     for _ in range(STEPS):
         ref, qm, dq = inputs(rng, n)
         for a, b in zip(law.reference(ref, qm, dq), twin.reference(ref, qm, dq)):
-            close(a, b, "Slotine-Li θ̇_r, θ̈_r")
+            assert_close(a, b, "Slotine-Li θ̇_r, θ̈_r")
         Y = rng.standard_normal((n, p))
-        close(law.step(Y), twin.step(Y), "Slotine-Li τ")
-        close(law.sigma, twin.sigma, "Slotine-Li σ̂")
+        assert_close(law.step(Y), twin.step(Y), "Slotine-Li τ")
+        assert_close(law.sigma, twin.sigma, "Slotine-Li σ̂")
         assert bool(law.flags & 1) == twin.projected
         projected += twin.projected
     assert 0 < projected < STEPS, "the projection was never (or always) active"

@@ -28,7 +28,7 @@ def _urdf(tmp_path, body, name="arm.urdf"):
     (tmp_path / name).write_text(f'<robot name="r">{body}</robot>')
 
 
-def _one_line_error(fn, *words):
+def _assert_one_line_error(fn, *words):
     with pytest.raises(pidac.ScenarioError) as e:
         fn()
     msg = str(e.value)
@@ -55,41 +55,41 @@ def test_urdf_relative_to_scenario_file_runs(tmp_path):
 ])
 def test_malformed_or_missing_urdf(tmp_path, arm, words):
     (tmp_path / "arm.urdf").write_text("<robot name='r'><link name='a'>")
-    _one_line_error(lambda: pidac.load_scenario(_toml(tmp_path, arm)), "arm", *words)
+    _assert_one_line_error(lambda: pidac.load_scenario(_toml(tmp_path, arm)), "arm", *words)
 
 
 def test_no_actuated_joint(tmp_path):
     _urdf(tmp_path, LINK.format(n="a") + LINK.format(n="b") + FIXED)
-    _one_line_error(lambda: pidac.load_scenario(_toml(tmp_path, 'urdf = "arm.urdf"')), "no actuated joint")
+    _assert_one_line_error(lambda: pidac.load_scenario(_toml(tmp_path, 'urdf = "arm.urdf"')), "no actuated joint")
 
 
 def test_unknown_payload_frame_and_locked_joint():
-    _one_line_error(lambda: parse_scenario({"arm": {"robot": "ur5", "payload_frame": "flange9"}}),
+    _assert_one_line_error(lambda: parse_scenario({"arm": {"robot": "ur5", "payload_frame": "flange9"}}),
                     "payload_frame 'flange9'")
-    _one_line_error(lambda: parse_scenario({"arm": {"robot": "panda", "locked_joints": ["elbow"]}}),
+    _assert_one_line_error(lambda: parse_scenario({"arm": {"robot": "panda", "locked_joints": ["elbow"]}}),
                     "locked joint 'elbow'")
 
 
 def test_robot_and_urdf_both_or_unknown_robot():
-    _one_line_error(lambda: parse_scenario({"arm": {"robot": "ur5", "urdf": "x.urdf"}}), "exactly one")
-    _one_line_error(lambda: parse_scenario({"arm": {"robot": "ur10"}}), "arm.robot")
-    _one_line_error(lambda: parse_scenario({"arm": {"robot": "ur5", "l1": 0.3}}), "arm.l1", "unknown key")
+    _assert_one_line_error(lambda: parse_scenario({"arm": {"robot": "ur5", "urdf": "x.urdf"}}), "exactly one")
+    _assert_one_line_error(lambda: parse_scenario({"arm": {"robot": "ur10"}}), "arm.robot")
+    _assert_one_line_error(lambda: parse_scenario({"arm": {"robot": "ur5", "l1": 0.3}}), "arm.l1", "unknown key")
 
 
 def test_wrong_number_of_joints():
     sc = pidac.load_scenario("ur5-pidac")
-    _one_line_error(lambda: sc.with_(reference={"amplitude": [0.1] * 7}), "reference.amplitude", "(6)")
-    _one_line_error(lambda: sc.with_(controller={"kd": [1.0] * 2}), "controller.kd", "(6)")
-    _one_line_error(lambda: sc.with_(simulation={"initial_angle": [0.0] * 7}), "initial_angle", "(6)")
+    _assert_one_line_error(lambda: sc.with_(reference={"amplitude": [0.1] * 7}), "reference.amplitude", "(6)")
+    _assert_one_line_error(lambda: sc.with_(controller={"kd": [1.0] * 2}), "controller.kd", "(6)")
+    _assert_one_line_error(lambda: sc.with_(simulation={"initial_angle": [0.0] * 7}), "initial_angle", "(6)")
 
 
 def test_reference_beyond_position_and_velocity_limits():
     sc = pidac.load_scenario("panda-pidac")
     off = list(sc.reference.offset)
     off[3] = -0.2                                       # joint 4's range is [-3.07, -0.07] rad
-    _one_line_error(lambda: sc.with_(reference={"offset": off}), "joint 4 (panda_joint4)", "upper limit")
-    _one_line_error(lambda: sc.with_(reference={"amplitude": 0.3, "period": 0.5}), "velocity limit")
-    _one_line_error(lambda: sc.with_(reference={"identification_phase": 2.0, "multisine_amplitude": 1.0}),
+    _assert_one_line_error(lambda: sc.with_(reference={"offset": off}), "joint 4 (panda_joint4)", "upper limit")
+    _assert_one_line_error(lambda: sc.with_(reference={"amplitude": 0.3, "period": 0.5}), "velocity limit")
+    _assert_one_line_error(lambda: sc.with_(reference={"identification_phase": 2.0, "multisine_amplitude": 1.0}),
                     "reference: joint")
 
 
@@ -101,7 +101,7 @@ def test_samples_reference_beyond_limits(tmp_path):
         "[reference]\namplitude = 0.2", '[reference]\nkind = "samples"\nfile = "ref.csv"')
     p = p.replace("[simulation]\n", "[simulation]\nt_end = 0.2\n")
     (tmp_path / "s.toml").write_text(p)
-    _one_line_error(lambda: pidac.load_scenario(tmp_path / "s.toml"), "reference.file", "limit")
+    _assert_one_line_error(lambda: pidac.load_scenario(tmp_path / "s.toml"), "reference.file", "limit")
 
 
 def test_cli_exit_2_nothing_written(tmp_path, capsys):
@@ -127,7 +127,7 @@ def test_locked_joints_empty_list_means_lock_none(tmp_path):
     model = sc.arm.runtime()
     assert sc.arm.n == 2 and model.locked == {} and model.joint_names == ("j1", "j2")
     (tmp_path / "s.toml").write_text(text.replace("locked_positions = []", "rotor_inertia = []"))
-    _one_line_error(lambda: pidac.load_scenario(tmp_path / "s.toml"), "rotor_inertia", "must not be empty")
+    _assert_one_line_error(lambda: pidac.load_scenario(tmp_path / "s.toml"), "rotor_inertia", "must not be empty")
 
 
 def test_locked_joints_empty_on_the_panda_unlocks_its_fingers(tmp_path):
@@ -135,4 +135,4 @@ def test_locked_joints_empty_on_the_panda_unlocks_its_fingers(tmp_path):
     then a one-line error, not a silent default."""
     sc = pidac.load_scenario("panda-pidac")
     assert sc.arm.runtime().locked == {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}
-    _one_line_error(lambda: sc.with_(arm={"locked_joints": []}), "mimic", "panda_finger_joint")
+    _assert_one_line_error(lambda: sc.with_(arm={"locked_joints": []}), "mimic", "panda_finger_joint")
