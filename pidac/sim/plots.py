@@ -134,11 +134,15 @@ def estimate_figures(res) -> list[Figure]:
             for te, Je in events:
                 truth[res.t >= te] = Je[i]
             ax.plot(res.t, truth, "k--", lw=0.8, label="true")
+            est = res.sigma_hat[:, i]
             lo, hi = np.min(truth), np.max(truth)
-            span = max(abs(hi), abs(lo), 1e-9)
+            span = max(abs(hi), abs(lo))
+            if span == 0.0:       # a parameter the arm does not have (true 0): scale to the estimate
+                fin = np.abs(est[np.isfinite(est)])
+                span = float(np.percentile(fin, 90)) if fin.size else 0.0
+            span = max(span, 1e-9)
             ylo, yhi = lo - 1.5 * span, hi + 1.5 * span
             ax.set_ylim(ylo, yhi)
-            est = res.sigma_hat[:, i]
             off = np.mean((est < ylo) | (est > yhi))
             if off > 0:   # say so rather than let the curve vanish off the axes
                 ax.text(0.02, 0.04, f"off scale {off * 100:.0f} % of the time", transform=ax.transAxes,

@@ -78,3 +78,16 @@ def test_a_parameter_named_like_a_column_is_refused():
     res.meta["param_names"] = ("tau1", "x")
     with pytest.raises(ValueError, match="repeats a column name"):
         log_columns(res)
+
+
+def test_a_true_zero_parameter_is_scaled_to_its_estimate():
+    """A parameter the arm does not have (true 0, e.g. a URDF's Coulomb friction) used to get a
+    ±1.5e-9 axis and its estimate 'off scale 90 % of the time'; the axis now spans the estimate."""
+    res = _result(2, 2)
+    res.sigma_true_before[:] = [0.0, 2.0]
+    res.sigma_hat[:, 0] = np.linspace(-1e-3, 1e-3, res.t.size)
+    ax0, ax1 = _visible(plots.estimate_figures(res)[0])[:2]
+    lo, hi = ax0.get_ylim()
+    assert lo <= -1e-3 * 0.9 and hi >= 1e-3 * 0.9 and hi <= 1e-2
+    assert ax1.get_ylim() == (2.0 - 3.0, 2.0 + 3.0)       # a nonzero truth: as before
+    assert not any("off scale" in t.get_text() for t in ax0.texts)
