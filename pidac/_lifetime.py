@@ -8,6 +8,12 @@ parent it was given is still its parent (it may have died before the call: then 
 at once). Where prctl is not available, a daemon thread polls ``os.getppid()`` and ends the
 process within ``period`` s of the parent's death.
 
+A forked child is armed sooner still: pidac forks its children inside :func:`forking_children`,
+and an ``os.register_at_fork`` hook arms the death signal (SIGKILL) in the child right after
+``fork``, before it runs any Python code of its own. A child forked from a process with
+threads (a Dask client's, say) can hang before its initializer, on a lock another thread held
+at the fork (a module's import lock); armed at the fork, it still ends with its parent.
+
 Caveat (Linux semantics): the death signal is sent when the *thread* that started the child
 ends. pidac starts its children from the calling thread of the public function, which lives
 as long as the call.
@@ -18,32 +24,40 @@ reads it (and removes it, so that the child's own children do not inherit a wron
 """
 from __future__ import annotations
 
+import contextlib
 import ctypes
-import ctypes.util
 import os
 import signal
 import sys
 import threading
 import time
 
-__all__ = ["die_with_parent", "child_env", "ENV"]
+__all__ = ["die_with_parent", "child_env", "forking_children", "ENV"]
 
 ENV = "PIDAC_DIE_WITH_PARENT"
 _PR_SET_PDEATHSIG = 1          # <linux/prctl.h>
 
 
-def _prctl_pdeathsig(sig: int) -> bool:
-    """``prctl(PR_SET_PDEATHSIG, sig)``; False where there is no such call or it failed."""
+def _load_prctl():
+    """libc's ``prctl`` (None where there is none). Looked up in the symbols this process has
+    loaded already: no ``ctypes.util.find_library``, which runs ``ldconfig`` in a subprocess."""
     if not sys.platform.startswith("linux"):
-        return False
+        return None
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
-        prctl = libc.prctl
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
     except (OSError, AttributeError):
-        return False
+        return None
     prctl.argtypes = [ctypes.c_int, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong]
     prctl.restype = ctypes.c_int
-    return prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0
+    return prctl
+
+
+_PRCTL = _load_prctl()
+
+
+def _prctl_pdeathsig(sig: int) -> bool:
+    """``prctl(PR_SET_PDEATHSIG, sig)``; False where there is no such call or it failed."""
+    return _PRCTL is not None and _PRCTL(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0
 
 
 def _end(sig: int) -> None:
@@ -80,6 +94,41 @@ def die_with_parent(parent_pid: int | None = None, *, sig: int = signal.SIGKILL,
     if how == "watchdog":
         _watch(parent_pid, sig, period)
     return how
+
+
+_forking = 0                  # > 0 inside forking_children(): fork() arms the child
+_forker = 0                   # the pid that forked (set just before each fork)
+
+
+def _before_fork() -> None:
+    global _forker
+    _forker = os.getpid()
+
+
+def _after_fork_in_child() -> None:
+    """Right after fork, in the child (nothing of the child's own has run yet)."""
+    global _forking
+    if _forking > 0:
+        _forking = 0                        # the child's own forks are not pidac's children
+        if _prctl_pdeathsig(signal.SIGKILL) and os.getppid() != _forker:
+            os._exit(1)                     # the parent died during the fork
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(before=_before_fork, after_in_child=_after_fork_in_child)
+
+
+@contextlib.contextmanager
+def forking_children():
+    """Every process forked inside this block gets SIGKILL when its parent ends, armed right
+    after the fork (the module docstring says why); nested use is fine. Outside it, a fork by
+    the user's own code is left alone. The watchdog fallback is :func:`die_with_parent`'s."""
+    global _forking
+    _forking += 1
+    try:
+        yield
+    finally:
+        _forking -= 1
 
 
 def child_env(env: dict | None = None) -> dict:

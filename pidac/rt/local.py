@@ -3,8 +3,10 @@
 ``with LocalServer(sc, options) as srv: ... srv.address ...`` forks a child that binds
 ``options.host`` (127.0.0.1 by default), reports its address and serves until
 :meth:`LocalServer.stop` (SIGTERM), ``options.idle_exit`` (default here 60 s, so a child
-whose parent died still ends) or ``max_sessions``; it also gets SIGTERM when its parent ends,
-however it ends (:func:`pidac._lifetime.die_with_parent`). The child is forked from the caller, so the
+whose parent died still ends) or ``max_sessions``; it gets SIGKILL when its parent ends,
+however it ends (:func:`pidac._lifetime.forking_children`, then ``die_with_parent``): a
+handled SIGTERM would not end a child blocked in a call, and with the parent gone nobody is
+left to read its sessions (the kernel closes its socket). The child is forked from the caller, so the
 compiled plant the caller already loaded is not loaded again. ``sessions`` holds the child's
 session summaries once it has stopped.
 """
@@ -15,6 +17,7 @@ import multiprocessing as mp
 import os
 import signal
 
+from .._lifetime import forking_children
 from .server import PlantServer, ServerOptions
 
 __all__ = ["LocalServer"]
@@ -24,7 +27,7 @@ def _child(sc, options, conn, fifo: bool, cpus, parent_pid: int) -> None:
     """The child process: bind, report the address (or the error), serve, report the sessions."""
     from .._lifetime import die_with_parent
     from .timing import request_realtime
-    die_with_parent(parent_pid, sig=signal.SIGTERM)     # SIGTERM: stop serving, close the socket
+    die_with_parent(parent_pid)
     try:
         srv = PlantServer(sc, options)
     except OSError as e:
@@ -59,7 +62,8 @@ class LocalServer:
         self._conn, child = ctx.Pipe(duplex=False)
         self._p = ctx.Process(target=_child, args=(self.sc, self.options, child, self.fifo, self.cpus, os.getpid()),
                               daemon=True)
-        self._p.start()
+        with forking_children():
+            self._p.start()
         child.close()
         if not self._conn.poll(self.start_timeout):
             self.stop()

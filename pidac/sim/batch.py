@@ -26,7 +26,8 @@ How the pool is set up, and why:
 - Work is sent in chunks of several scenarios (fewer round trips); the progress bar (tqdm, on
   stderr) advances per finished scenario chunk.
 - Workers end with the calling process however it ends, ``kill -9`` included
-  (:func:`pidac._lifetime.die_with_parent` in the initializer).
+  (:func:`pidac._lifetime.forking_children` arms them at the fork, and
+  :func:`pidac._lifetime.die_with_parent` in the initializer, for spawned ones too).
 """
 from __future__ import annotations
 
@@ -41,6 +42,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
+
+from .._lifetime import forking_children
 
 __all__ = ["simulate_many", "limit_blas_threads", "blas_threads_limited", "one_blas_thread_env", "default_workers"]
 
@@ -239,7 +242,7 @@ def simulate_many(scenarios, *, workers: int | None = None, t_end: float | None 
             return out
         _warm_up(scs[0])
         results: list = [None] * n
-        with one_blas_thread_env():
+        with one_blas_thread_env(), forking_children():
             ctx = mp.get_context(start_method)
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
                                      initializer=_worker_init, initargs=(os.getpid(),)) as ex:

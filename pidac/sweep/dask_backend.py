@@ -29,6 +29,7 @@ import socket
 import dask
 from distributed import Client, LocalCluster, WorkerPlugin, as_completed
 
+from .._lifetime import forking_children
 from .spec import SweepError
 from .worker import run_chunk, warm_up
 
@@ -94,11 +95,12 @@ class DaskBackend:
             if self.n_local is not None:
                 if "fork" in mp.get_all_start_methods():
                     self._config = dask.config.set({"distributed.worker.multiprocessing-method": "fork"})
-                self.cluster = LocalCluster(
-                    n_workers=self.n_local, threads_per_worker=1, processes=True, host="127.0.0.1",
-                    dashboard_address=None, worker_dashboard_address=None,
-                    scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
-                    silence_logs=logging.ERROR)
+                with forking_children():     # LocalCluster returns once its workers run
+                    self.cluster = LocalCluster(
+                        n_workers=self.n_local, threads_per_worker=1, processes=True, host="127.0.0.1",
+                        dashboard_address=None, worker_dashboard_address=None,
+                        scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
+                        silence_logs=logging.ERROR)
                 self.client = Client(self.cluster, timeout=f"{self.timeout}s")
             else:
                 hp = _host_port(self.address)

@@ -37,8 +37,26 @@ _PARENT = textwrap.dedent("""
         b = DaskBackend(local_cluster=2, timeout=20).connect()
         b.prepare(Job(sc, ("rms_error",)))
     print("ready", flush=True)
-    long = sc.with_(simulation={"t_end": 120.0})
-    pidac.simulate_many([long] * 8, workers=2, progress=False)   # minutes: killed long before
+    long = sc.with_(simulation={"t_end": 600.0})
+    pidac.simulate_many([long] * 16, workers=2, progress=False)   # 10 s at least: killed long before
+""")
+
+# A child forked inside forking_children() that hangs before any code of its own runs (as one
+# forked from a threaded parent may, on a lock another thread held): only the arming at the fork
+# can end it. Outside the block, a fork is the user's own and is left alone.
+_FORKER = textwrap.dedent("""
+    import os, sys, time
+    import pidac._lifetime as lt
+    if sys.argv[1] == "inside":
+        with lt.forking_children():
+            pid = os.fork()
+    else:
+        pid = os.fork()
+    if pid == 0:
+        time.sleep(60)
+        os._exit(0)
+    print(pid, flush=True)
+    time.sleep(60)
 """)
 
 
@@ -53,6 +71,25 @@ def _state(pid: int) -> str | None:
 
 def _alive(pid: int) -> bool:
     return _state(pid) not in (None, "Z", "X")
+
+
+def _describe(pid: int) -> str:
+    """State, parent, command line and thread names of a process, for a failure message."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            ppid = f.read().rsplit(")", 1)[1].split()[1]
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            cmd = f.read().replace(b"\0", b" ").decode(errors="replace").strip()[:200]
+        threads = []
+        for t in sorted(os.listdir(f"/proc/{pid}/task")):
+            with open(f"/proc/{pid}/task/{t}/comm") as f:
+                threads.append(f.read().strip())
+        with open(f"/proc/{pid}/wchan") as f:
+            wchan = f.read().strip()
+        fds = sorted({os.readlink(f"/proc/{pid}/fd/{d}").split(":")[0] for d in os.listdir(f"/proc/{pid}/fd")})
+    except OSError:
+        return "gone"
+    return f"state {_state(pid)}, ppid {ppid}, waits in {wchan}, threads {threads}, fds {fds}, cmd {cmd[:60]!r}"
 
 
 def _descendants(root: int) -> set[int]:
@@ -104,7 +141,7 @@ def test_children_end_when_parent_is_killed(how, backend, tmp_path):
         t0 = time.monotonic()
         while time.monotonic() - t0 < 10 and any(_alive(p) for p in seen):
             time.sleep(0.05)
-        left = {p: _state(p) for p in seen if _alive(p)}
+        left = {p: _describe(p) for p in seen if _alive(p)}
         assert not left, f"children still alive {time.monotonic() - t0:.1f} s after the parent's SIGKILL: {left}"
     finally:
         err.close()
@@ -118,3 +155,29 @@ def test_children_end_when_parent_is_killed(how, backend, tmp_path):
                     os.kill(p, signal.SIGKILL)
                 except ProcessLookupError:
                     pass
+
+
+@pytest.mark.parametrize("where", ["inside", "outside"])
+def test_a_child_is_armed_at_the_fork_only_inside_forking_children(where):
+    parent = subprocess.Popen([sys.executable, "-c", _FORKER, where], stdout=subprocess.PIPE, text=True)
+    child = None
+    try:
+        ready, _, _ = select.select([parent.stdout], [], [], 60)
+        assert ready
+        child = int(parent.stdout.readline())
+        assert _alive(child)
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait(10)
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 5 and _alive(child):
+            time.sleep(0.02)
+        if where == "inside":
+            assert not _alive(child), f"the child outlived its parent: {_describe(child)}"
+        else:
+            assert _alive(child), "a fork outside forking_children() was armed as well"
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+            parent.wait(10)
+        if child is not None and _alive(child):
+            os.kill(child, signal.SIGKILL)
