@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numba
 
-__all__ = ["njit", "JIT_DISABLED", "CACHE_DIR", "compiled_entry"]
+__all__ = ["njit", "JIT_DISABLED", "CACHE_DIR", "compiled_entry", "borrowed"]
 
 JIT_DISABLED = bool(numba.config.DISABLE_JIT)
 
@@ -104,3 +104,52 @@ def compiled_entry(kernel, args):
     if sig not in kernel.overloads:
         kernel.compile(sig)
     return get(sig)
+
+
+def _borrowed_python(x):
+    return x
+
+
+def _make_borrowed():
+    """The compiled :func:`borrowed` (an intrinsic: it builds the array structs itself)."""
+    from numba.core import types
+    from numba.extending import intrinsic
+    from numba.np.arrayobj import make_array, populate_array
+
+    def borrowable(ty) -> bool:
+        if isinstance(ty, types.Array):
+            return True
+        return isinstance(ty, types.BaseTuple) and any(borrowable(t) for t in ty.types)
+
+    def lower(context, builder, ty, val):
+        if isinstance(ty, types.Array):
+            src = make_array(ty)(context, builder, value=val)
+            out = make_array(ty)(context, builder)
+            populate_array(out, data=src.data, shape=src.shape, strides=src.strides,
+                           itemsize=src.itemsize, meminfo=None)
+            return out._getvalue()
+        if isinstance(ty, types.BaseTuple) and borrowable(ty):
+            items = [lower(context, builder, t, builder.extract_value(val, i)) for i, t in enumerate(ty.types)]
+            return context.make_tuple(builder, ty, items)
+        context.nrt.incref(builder, ty, val)        # returned as a new reference, like the rest
+        return val
+
+    @intrinsic
+    def borrowed(typingctx, x):
+        if not borrowable(x):
+            return None
+        return x(x), lambda context, builder, sig, args: lower(context, builder, sig.args[0], args[0])
+    return borrowed
+
+
+#: ``borrowed(x)`` in compiled code: the array ``x`` (or every array in the tuple or named tuple
+#: ``x``, nested ones too) as a view that holds no reference to its memory, so that the views
+#: taken of it (``wk[W.QM]``, a row of a state matrix) cost no reference count. numba counts
+#: references to every view it makes with an atomic add and subtract (``NRT_incref`` and
+#: ``NRT_decref``); a controller sample makes about a hundred views of its state rows, and on
+#: the paper arm these counts were most of the sample's time. The contract: borrow only the
+#: arguments of a compiled function (its caller holds them for the call), never an array the
+#: function allocates (numba frees that after its last use, and the borrowed view would
+#: dangle); a borrowed array is never returned, stored or boxed. Values and arithmetic are unchanged. With
+#: ``NUMBA_DISABLE_JIT=1`` it is the identity.
+borrowed = _borrowed_python if JIT_DISABLED else _make_borrowed()

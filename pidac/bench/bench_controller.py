@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pidac._jit import njit
+from pidac._jit import borrowed, njit
 from pidac.bench._common import PAPER, interleaved, ratio, standalone
 from pidac.blocks.reference import reference_into
 from pidac.control.paper_step import paper_step_arrays
@@ -36,7 +36,8 @@ SCENARIO = "fig8-pidac-si-vertical"
 
 @njit
 def _replay(P, S, rp, rtab, q, dt):
-    """The controller alone over recorded angles, as the closed loop calls it."""
+    """The controller alone over recorded angles, as the closed loop calls it (borrowed arrays)."""
+    P, S, rp, rtab, q = borrowed(P), borrowed(S), borrowed(rp), borrowed(rtab), borrowed(q)
     cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp = P
     esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc, dz = S
     ref = np.zeros((3, 2))

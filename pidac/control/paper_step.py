@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 
-from .._jit import njit
+from .._jit import borrowed, njit
 from ..blocks.online_id import I, online_update
 from ..blocks.reference import reference_into
 from ..blocks.rls import workspace_rows
@@ -154,6 +154,7 @@ def paper_step(P, S, q_sensor, t, ref, tau_out):
 def paper_step_flat(pb, lp, sb, ls, dims, rp, rtab, q_sensor, t, tau_out):
     """:func:`paper_step` on two flat buffers with the reference evaluated inside: the entry
     point of ``Controller.step`` (unboxing two buffers instead of twenty arrays)."""
+    pb, sb = borrowed(pb), borrowed(sb)         # views of them without reference counts
     n, p, nsv, nw = dims[0], dims[1], dims[2], dims[3]
     wk = sb[ls[7]:ls[8]].reshape((nw, n))
     ref = wk[W.REF0:W.REF0 + 3]

@@ -29,7 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import njit
+from .._jit import borrowed, njit
 from ..blocks.reference import reference_into
 from ..control.layout import PS, C, W
 from ..flags import Flag
@@ -103,6 +103,10 @@ def run_compiled(P, S, L, rp, rtab, fp, rnd, ev_t, ev_sigma, arm, lim, fmode, ep
     first event and after each one; x = [θ, θ̇] is advanced in place; ``mon.st`` empty: no checks;
     ``angle_sum``: the plant's cos(θ1 + θ2) (:data:`pidac.models.paper_arm.ANGLE_SUM_CODES`)."""
     n = 2
+    # views of these without reference counts (the caller holds them for the call)
+    P, S, L, logs, mon = borrowed(P), borrowed(S), borrowed(L), borrowed(logs), borrowed(mon)
+    rp, rtab, fp, rnd, ev_t, ev_sigma, arm, x = (borrowed(rp), borrowed(rtab), borrowed(fp), borrowed(rnd),
+                                                 borrowed(ev_t), borrowed(ev_sigma), borrowed(arm), borrowed(x))
     cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp = P
     esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc, dz = S
     sig_true = psc[PS.TRUE]

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-from .._jit import njit
+from .._jit import borrowed, njit
 from ..blocks.reference import reference_into
 from ..control.layout import PS, C, W
 from ..control.model_step import model_step_arrays
@@ -33,6 +33,11 @@ def run_compiled_model(P, S, L, rp, rtab, fp, rnd, ev_t, ev_sigma, ev_mp, arm_tr
     """Samples k0..k1-1; returns (samples done, diverged). ev_t (n_ev,); ev_sigma (n_ev + 1, p)
     the true base parameters (what an oracle sees) and ev_mp (n_ev + 1, 1) the payload [kg],
     before the first event and after each one; x = [q; q̇] (2n,) advanced in place."""
+    # views of these without reference counts (the caller holds them for the call)
+    P, S, L, logs, mon = borrowed(P), borrowed(S), borrowed(L), borrowed(logs), borrowed(mon)
+    rp, rtab, fp, rnd, ev_t, ev_sigma, arm_true, x, pwk = (borrowed(rp), borrowed(rtab), borrowed(fp), borrowed(rnd),
+                                                           borrowed(ev_t), borrowed(ev_sigma), borrowed(arm_true),
+                                                           borrowed(x), borrowed(pwk))
     cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp = P
     esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc, dz = S
     n = L.qs.shape[0]
