@@ -19,6 +19,7 @@ previous value back. Other code in the process keeps numba's configuration as it
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import shutil
 import tempfile
@@ -27,7 +28,7 @@ from pathlib import Path
 
 import numba
 
-__all__ = ["njit", "JIT_DISABLED", "CACHE_DIR", "compiled_entry", "borrowed"]
+__all__ = ["njit", "JIT_DISABLED", "CACHE_DIR", "compiled_entry", "borrowed", "carve"]
 
 JIT_DISABLED = bool(numba.config.DISABLE_JIT)
 
@@ -153,3 +154,60 @@ def _make_borrowed():
 #: dangle); a borrowed array is never returned, stored or boxed. Values and arithmetic are unchanged. With
 #: ``NUMBA_DISABLE_JIT=1`` it is the identity.
 borrowed = _borrowed_python if JIT_DISABLED else _make_borrowed()
+
+
+def _carve_python(buf, start, shape):
+    size = shape if isinstance(shape, int) else math.prod(shape)
+    return buf[start:start + size].reshape(shape)
+
+
+def _make_carve():
+    """The compiled :func:`carve` (an intrinsic: it builds the array struct itself)."""
+    from numba.core import cgutils, types
+    from numba.extending import intrinsic
+    from numba.np.arrayobj import make_array, populate_array
+
+    @intrinsic
+    def carve(typingctx, buf, start, shape):
+        if not (isinstance(buf, types.Array) and buf.ndim == 1 and buf.layout == "C"
+                and isinstance(start, types.Integer)):
+            return None
+        if isinstance(shape, types.Integer):
+            nd = 1
+        elif isinstance(shape, types.BaseTuple) and all(isinstance(t, types.Integer) for t in shape.types):
+            nd = len(shape.types)
+        else:
+            return None
+        ret = types.Array(buf.dtype, nd, "C")
+
+        def codegen(context, builder, sig, args):
+            bty, sty, shty = sig.args
+            intp = context.get_value_type(types.intp)
+            if nd == 1 and isinstance(shty, types.Integer):
+                dims = [context.cast(builder, args[2], shty, types.intp)]
+            else:
+                dims = [context.cast(builder, builder.extract_value(args[2], i), shty.types[i], types.intp)
+                        for i in range(nd)]
+            src = make_array(bty)(context, builder, value=args[0])
+            data = builder.gep(src.data, [context.cast(builder, args[1], sty, types.intp)])
+            itemsize = context.get_constant(types.intp, context.get_abi_sizeof(context.get_data_type(bty.dtype)))
+            strides, acc = [None] * nd, itemsize
+            for i in range(nd - 1, -1, -1):          # C order
+                strides[i] = acc
+                acc = builder.mul(acc, dims[i])
+            out = make_array(ret)(context, builder)
+            populate_array(out, data=data, shape=cgutils.pack_array(builder, dims, intp),
+                           strides=cgutils.pack_array(builder, strides, intp), itemsize=itemsize, meminfo=None)
+            return out._getvalue()
+        return ret(buf, start, shape), codegen
+    return carve
+
+
+#: ``carve(buf, start, shape)`` in compiled code: the C-ordered array of ``shape`` (an int or a
+#: tuple of ints) whose first element is ``buf[start]``, for a flat C-contiguous ``buf``, as a
+#: borrowed view (:func:`borrowed`'s contract). It is ``buf[start:start + size].reshape(shape)``
+#: without the slice's bounds arithmetic, numba's reshape helper call and the reference count:
+#: the entry of ``Controller.step`` carves its twenty-odd arrays out of two buffers on every
+#: call. Nothing is checked: the offsets must come from :func:`pidac.control.layout.flatten`.
+#: With ``NUMBA_DISABLE_JIT=1`` it is that slice and reshape.
+carve = _carve_python if JIT_DISABLED else _make_carve()

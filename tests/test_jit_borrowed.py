@@ -1,4 +1,4 @@
-"""``pidac._jit.borrowed``: views of an argument without reference counts, same values.
+"""``pidac._jit.borrowed`` and ``carve``: views of an argument without reference counts, same values.
 
 The views a borrowed array gives have no memory owner (a NULL meminfo, so numba's atomic
 reference counts on them are skipped), they read and write the caller's memory, and tuples and
@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 import pytest
 
-from pidac._jit import JIT_DISABLED, borrowed, njit
+from pidac._jit import JIT_DISABLED, borrowed, carve, njit
 
 pytestmark = pytest.mark.skipif(JIT_DISABLED, reason="borrowed is the identity without the JIT")
 
@@ -77,3 +77,24 @@ def test_borrowed_arrays_and_tuples_read_and_write_the_callers_memory():
     assert _fill_rows_borrowed(got, (pair, 7, v)) == 7
     assert np.array_equal(got, want)
     assert np.array_equal(got[2], 2 + pair.a + pair.b + v)
+
+
+@njit(cache=False)
+def _carved(buf):
+    a = carve(buf, 3, 5)
+    b = carve(buf, 8, (3, 4))
+    c = carve(buf, 20, (2, 3, 2))
+    b[1, 2] = -1.0                      # writes the caller's buffer
+    return a.copy(), b.copy(), c.copy(), _has_owner(b)
+
+
+def test_carve_is_slice_and_reshape_without_an_owner():
+    buf = np.arange(40.0)
+    a, b, c, owned = _carved(buf)
+    want = np.arange(40.0)
+    want[8 + 1 * 4 + 2] = -1.0
+    assert np.array_equal(buf, want)
+    assert np.array_equal(a, want[3:8])
+    assert np.array_equal(b, want[8:20].reshape(3, 4))
+    assert np.array_equal(c, want[20:32].reshape(2, 3, 2))
+    assert not owned

@@ -17,13 +17,14 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .._jit import carve, njit
 from ..blocks.online_id import ID_STATE
 from ..blocks.rls import workspace_rows
 from ..params import code
 from .config import ControllerConfig
 
 __all__ = ["CtlParams", "CtlState", "C", "W", "MISC", "PV", "JV", "RG", "PS", "pack_config", "fresh_state",
-           "flatten"]
+           "flatten", "flat_views"]
 
 # Scalar options the kernels read, in this order (all from ControllerConfig).
 _SCALARS = ("kind", "mass_matrix", "mass_scale", "mhat_fallback", "memory", "lpf_position",
@@ -128,3 +129,22 @@ def flatten(tup):
         v[...] = a
         views.append(v)
     return buf, type(tup)(*views), off
+
+
+_N_PV, _N_JV, _N_RG, _N_PS = len(PV), len(JV), len(RG), len(PS)     # compile-time constants
+
+
+@njit(inline="always")
+def flat_views(pb, lp, sb, ls, dims):
+    """The CtlParams and CtlState fields, in order, carved out of the buffers pb, sb that
+    :func:`flatten` made (offsets lp, ls; dims = n, p, svf rows, work rows), as two tuples."""
+    n, p, nsv, nw = dims[0], dims[1], dims[2], dims[3]
+    P = (carve(pb, lp[0], lp[1] - lp[0]), carve(pb, lp[1], lp[2] - lp[1]), carve(pb, lp[2], lp[3] - lp[2]),
+         carve(pb, lp[3], lp[4] - lp[3]), carve(pb, lp[4], lp[5] - lp[4]), carve(pb, lp[5], lp[6] - lp[5]),
+         carve(pb, lp[6], (5, 4)), carve(pb, lp[7], (_N_PV, p)), carve(pb, lp[8], (_N_JV, n)),
+         carve(pb, lp[9], lp[10] - lp[9]))
+    S = (carve(sb, ls[0], (2, 2 * n)), carve(sb, ls[1], ls[2] - ls[1]), carve(sb, ls[2], (p, p)),
+         carve(sb, ls[3], (workspace_rows(p, n), n)), carve(sb, ls[4], (nsv, 4)), carve(sb, ls[5], ls[6] - ls[5]),
+         carve(sb, ls[6], ls[7] - ls[6]), carve(sb, ls[7], (nw, n)), carve(sb, ls[8], (_N_RG, n, p)),
+         carve(sb, ls[9], (n, n)), carve(sb, ls[10], (_N_PS, p)), carve(sb, ls[11], (2 * n, 6)))
+    return P, S

@@ -28,11 +28,10 @@ import math
 from .._jit import borrowed, njit
 from ..blocks.online_id import I, online_update
 from ..blocks.reference import reference_into
-from ..blocks.rls import workspace_rows
 from ..models.paper_arm import (gravity_into, inertia_into, inertia_is_pd, project_consistent,
                                 project_inertia, regressor_into, sgn, static_regressor_into)
 from ..flags import Flag
-from .layout import JV, MISC, PS, PV, RG, C, W
+from .layout import JV, MISC, PS, PV, RG, C, W, flat_views
 from .phases import act, combine_static_columns, identification_signals, sense
 
 __all__ = ["paper_step", "paper_step_arrays", "paper_step_flat"]
@@ -153,17 +152,13 @@ def paper_step(P, S, q_sensor, t, ref, tau_out):
 @njit
 def paper_step_flat(pb, lp, sb, ls, dims, rp, rtab, q_sensor, t, tau_out):
     """:func:`paper_step` on two flat buffers with the reference evaluated inside: the entry
-    point of ``Controller.step`` (unboxing two buffers instead of twenty arrays)."""
-    pb, sb = borrowed(pb), borrowed(sb)         # views of them without reference counts
-    n, p, nsv, nw = dims[0], dims[1], dims[2], dims[3]
-    wk = sb[ls[7]:ls[8]].reshape((nw, n))
+    point of ``Controller.step`` (a call from Python unboxes two buffers instead of twenty
+    arrays, and the arrays are carved out of them without reference counts)."""
+    P, S = flat_views(pb, lp, sb, ls, dims)
+    rp, rtab = borrowed(rp), borrowed(rtab)
+    cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp = P
+    esds, sigma, Pc, rls_w, svf, id_ms, ms, wk, regs, M, psc, dz = S
     ref = wk[W.REF0:W.REF0 + 3]
     reference_into(rp, rtab, t, ref)
-    return paper_step_arrays(
-        pb[lp[0]:lp[1]], pb[lp[1]:lp[2]], pb[lp[2]:lp[3]], pb[lp[3]:lp[4]], pb[lp[4]:lp[5]], pb[lp[5]:lp[6]],
-        pb[lp[6]:lp[7]].reshape((5, 4)), pb[lp[7]:lp[8]].reshape((4, p)), pb[lp[8]:lp[9]].reshape((4, n)),
-        pb[lp[9]:lp[10]],
-        sb[ls[0]:ls[1]].reshape((2, 2 * n)), sb[ls[1]:ls[2]], sb[ls[2]:ls[3]].reshape((p, p)),
-        sb[ls[3]:ls[4]].reshape((workspace_rows(p, n), n)), sb[ls[4]:ls[5]].reshape((nsv, 4)), sb[ls[5]:ls[6]],
-        sb[ls[6]:ls[7]], wk, sb[ls[8]:ls[9]].reshape((3, n, p)), sb[ls[9]:ls[10]].reshape((n, n)),
-        sb[ls[10]:ls[11]].reshape((2, p)), sb[ls[11]:ls[12]].reshape((2 * n, 6)), q_sensor, t, ref, tau_out)
+    return paper_step_arrays(cfg, idc, pv, pa, pid, lpf, svfm, pvec, jvec, dp, esds, sigma, Pc, rls_w, svf,
+                             id_ms, ms, wk, regs, M, psc, dz, q_sensor, t, ref, tau_out)
