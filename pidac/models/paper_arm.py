@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._jit import njit
+from .trig import sincos
 from ..params import check, param
 
 __all__ = [
@@ -284,16 +285,11 @@ def accel(J, arm, fmode, eps, q1, q2, dq1, dq2, tau1, tau2, angle_sum=0):
     returns (θ̈1, θ̈2) [rad/s²]. ``angle_sum`` (:data:`ANGLE_SUM_CODES`): cos(θ1 + θ2) from
     the angle-sum identity (0, default) or from its own libm call (1, the old arithmetic); the
     two differ by rounding only (a few ulp of cos(θ1 + θ2))."""
+    s1, c1 = sincos(q1)          # one libm call per angle (pidac.models.trig)
+    s2, c2 = sincos(q2)
     if angle_sum == 1:
-        c1 = math.cos(q1)
-        c2 = math.cos(q2)
-        s2 = math.sin(q2)
         c12 = math.cos(q1 + q2)
     else:
-        s1 = math.sin(q1)
-        c1 = math.cos(q1)
-        s2 = math.sin(q2)
-        c2 = math.cos(q2)
         c12 = c1 * c2 - s1 * s2
     m11 = J[0] + J[1] + J[2] * c2 + arm[0]
     m12 = J[1] + 0.5 * J[2] * c2
