@@ -8,7 +8,8 @@ indices :class:`C` are generated from the declared options, so adding an option 
 :class:`~pidac.control.config.ControllerConfig` needs no index written by hand.
 
 :func:`flatten` puts every array of a tuple into one buffer and remakes the fields as views
-into it: the Python entry point unboxes two buffers instead of about thirty arrays.
+into it: the Python entry point unboxes two buffers instead of about thirty arrays, and
+:func:`flat_views` carves the fields back out of them in compiled code.
 """
 from __future__ import annotations
 
