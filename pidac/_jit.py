@@ -157,8 +157,8 @@ borrowed = _borrowed_python if JIT_DISABLED else _make_borrowed()
 
 
 def _carve_python(buf, start, shape):
-    size = shape if isinstance(shape, int) else math.prod(shape)
-    return buf[start:start + size].reshape(shape)
+    shape = tuple(int(s) for s in shape) if isinstance(shape, tuple) else (int(shape),)   # np.int64 offsets too
+    return buf[int(start):int(start) + math.prod(shape)].reshape(shape)
 
 
 def _make_carve():
@@ -178,7 +178,7 @@ def _make_carve():
             nd = len(shape.types)
         else:
             return None
-        ret = types.Array(buf.dtype, nd, "C")
+        ret = types.Array(buf.dtype, nd, "C", readonly=not buf.mutable, aligned=buf.aligned)
 
         def codegen(context, builder, sig, args):
             bty, sty, shty = sig.args

@@ -82,8 +82,8 @@ def die_with_parent(parent_pid: int | None = None, *, sig: int = signal.SIGKILL,
                     period: float = 0.5) -> str:
     """Make this process end when ``parent_pid`` (default: the current parent) ends.
 
-    ``sig`` is the signal this process gets then (SIGKILL by default: a worker has nothing to
-    save; a plant server asks for SIGTERM to close its socket). Returns how: ``"prctl"`` or
+    ``sig`` is the signal this process gets then (SIGKILL by default: a worker or a plant server
+    has nothing to save for a parent that is gone; the kernel closes its sockets). Returns how: ``"prctl"`` or
     ``"watchdog"`` (a thread polling ``os.getppid()`` every ``period`` s).
     """
     if parent_pid is None:
@@ -120,15 +120,18 @@ if hasattr(os, "register_at_fork"):
 
 @contextlib.contextmanager
 def forking_children():
-    """Every process forked inside this block gets SIGKILL when its parent ends, armed right
-    after the fork (the module docstring says why); nested use is fine. Outside it, a fork by
-    the user's own code is left alone. The watchdog fallback is :func:`die_with_parent`'s."""
+    """Every process forked while this block runs gets SIGKILL when its parent ends, armed right
+    after the fork (the module docstring says why); nested use is fine. The flag is the
+    process's, not the thread's: Dask forks its workers from a thread of its own while
+    ``LocalCluster()`` waits in this block, so a fork by another thread during the block is armed
+    too. Outside any block, a fork by the user's own code is left alone. The watchdog fallback
+    is :func:`die_with_parent`'s."""
     global _forking
     _forking += 1
     try:
         yield
     finally:
-        _forking -= 1
+        _forking = max(0, _forking - 1)     # a child forked inside leaves the block at 0
 
 
 def child_env(env: dict | None = None) -> dict:

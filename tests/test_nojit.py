@@ -170,6 +170,33 @@ def test_sign_friction_plant_runs_in_plain_python():
     assert r.returncode == 0, r.stderr[-2000:]
 
 
+_STEPS = """
+import sys, numpy as np, pidac
+sc = pidac.load_scenario("fig8-pidac-si-vertical")
+c = pidac.Controller.from_scenario(sc)
+q = np.load(sys.argv[1])
+out = np.array([c.step(q[k], k * sc.simulation.dt) for k in range(q.shape[0])])
+np.save(sys.argv[2], out)
+"""
+
+
+def test_controller_step_plain_python_equals_compiled(tmp_path):
+    """``Controller.step``'s flat entry (the carved views) in plain Python gives the compiled
+    torques, on the angles of a real run."""
+    import pidac
+    sc = pidac.load_scenario("fig8-pidac-si-vertical")
+    q = np.ascontiguousarray(pidac.simulate(sc, t_end=0.6).theta)
+    np.save(tmp_path / "q.npy", q)
+    r = subprocess.run([sys.executable, "-c", _STEPS, str(tmp_path / "q.npy"), str(tmp_path / "tau.npy")],
+                       env=_nojit_env(), cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    c = pidac.Controller.from_scenario(sc)
+    compiled = np.array([c.step(q[k], k * sc.simulation.dt) for k in range(q.shape[0])])
+    plain = np.load(tmp_path / "tau.npy")
+    assert plain.shape == compiled.shape == (q.shape[0], 2)
+    assert np.max(np.abs(plain - compiled)) <= 1e-12 * max(1.0, float(np.max(np.abs(compiled))))
+
+
 SUBSET = [
     "tests/models/test_paper_arm.py::test_regressor_identity_1000_random_arms_and_states",
     "tests/models/test_paper_arm.py::test_M_h_energy_against_physical_lagrangian_and_eq4",

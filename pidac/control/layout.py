@@ -25,7 +25,7 @@ from ..params import code
 from .config import ControllerConfig
 
 __all__ = ["CtlParams", "CtlState", "C", "W", "MISC", "PV", "JV", "RG", "PS", "pack_config", "fresh_state",
-           "flatten", "flat_views"]
+           "flatten"]
 
 # Scalar options the kernels read, in this order (all from ControllerConfig).
 _SCALARS = ("kind", "mass_matrix", "mass_scale", "mhat_fallback", "memory", "lpf_position",
@@ -138,7 +138,9 @@ _N_PV, _N_JV, _N_RG, _N_PS = len(PV), len(JV), len(RG), len(PS)     # compile-ti
 @njit(inline="always")
 def flat_views(pb, lp, sb, ls, dims):
     """The CtlParams and CtlState fields, in order, carved out of the buffers pb, sb that
-    :func:`flatten` made (offsets lp, ls; dims = n, p, svf rows, work rows), as two tuples."""
+    :func:`flatten` made (offsets lp, ls; dims = n, p, svf rows, work rows), as two tuples.
+    For compiled callers only: the arrays are borrowed (:func:`pidac._jit.carve`), and must not
+    reach Python, where nothing would keep pb and sb alive for them."""
     n, p, nsv, nw = dims[0], dims[1], dims[2], dims[3]
     P = (carve(pb, lp[0], lp[1] - lp[0]), carve(pb, lp[1], lp[2] - lp[1]), carve(pb, lp[2], lp[3] - lp[2]),
          carve(pb, lp[3], lp[4] - lp[3]), carve(pb, lp[4], lp[5] - lp[4]), carve(pb, lp[5], lp[6] - lp[5]),

@@ -22,7 +22,7 @@ __all__ = ["sincos"]
 def _has_sincos() -> bool:
     try:
         return hasattr(ctypes.CDLL(None), "sincos")
-    except OSError:
+    except (OSError, TypeError):        # TypeError: Windows has no CDLL(None)
         return False
 
 
@@ -55,3 +55,5 @@ def _make_sincos():
 
 
 sincos = _two_calls if JIT_DISABLED or not _has_sincos() else _make_sincos()
+sincos.__doc__ = """``(sin x, cos x)`` of a float x [rad], in compiled code one ``sincos`` call of the C
+library (the module docstring); the same values as ``math.sin(x), math.cos(x)``."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from pidac._jit import njit
 from pidac.models.trig import sincos
@@ -29,3 +30,15 @@ def test_sincos_equals_sin_and_cos_bit_for_bit():
     assert np.array_equal(s.view(np.int64)[np.isfinite(x)], want_s.view(np.int64)[np.isfinite(x)])
     assert np.array_equal(c.view(np.int64)[np.isfinite(x)], want_c.view(np.int64)[np.isfinite(x)])
     assert np.all(np.isnan(s[~np.isfinite(x)])) and np.all(np.isnan(c[~np.isfinite(x)]))
+
+
+def test_the_single_call_is_used_where_libc_has_sincos():
+    import ctypes
+    import sys
+
+    from pidac._jit import JIT_DISABLED
+    from pidac.models import trig
+    if JIT_DISABLED or not sys.platform.startswith("linux"):
+        pytest.skip("the compiled call on Linux only")
+    assert hasattr(ctypes.CDLL(None), "sincos")      # glibc and musl have it
+    assert trig.sincos is not trig._two_calls
