@@ -146,9 +146,13 @@ class Controller:
         self._arm_diag = np.diag(self.params.jvec[JV.ARM])
         self._t_projected, self._sigma_projected, self._t_now = -math.inf, None, 0.0
         self._fn = None        # the compiled entry of step(), resolved at its first call (_entry)
+        # the compiled entry's arguments before (q, t, out): the buffers, layouts and reference,
+        # and for generated model code its addresses and scratch
+        self._entry_args = (self._pb, self._lp, self._sb, self._ls, self._dims, self._rp, self._rtab)
         if self._lib is not None:
             self._fa = addresses(self._lib)
             self._cb = np.zeros(scratch_size(self.n, p))
+            self._entry_args += (self._fa, self._cb)
         if prepare and self._compiled:
             self._entry()
 
@@ -156,14 +160,8 @@ class Controller:
         """The compiled entry point of :meth:`step`, compiled or loaded from numba's cache (at
         construction, or with ``prepare=False`` at the first step: a simulation that compiled it
         without calling it compiled the whole sample twice in the first ``pidac run``)."""
-        if self._lib is not None:
-            self._fn = compiled_entry(model_step_flat, (
-                self._pb, self._lp, self._sb, self._ls, self._dims, self._rp, self._rtab, self._fa, self._cb,
-                np.zeros(self.n), 0.0, self._tau))
-        else:
-            self._fn = compiled_entry(paper_step_flat, (
-                self._pb, self._lp, self._sb, self._ls, self._dims, self._rp, self._rtab, np.zeros(self.n),
-                0.0, self._tau))
+        kernel = paper_step_flat if self._lib is None else model_step_flat
+        self._fn = compiled_entry(kernel, (*self._entry_args, np.zeros(self.n), 0.0, self._tau))
         return self._fn
 
     def __init_subclass__(cls, *, kinds=(), **kw):
@@ -268,12 +266,7 @@ class Controller:
         t = float(t)
         if self._compiled:               # a URDF arm with generated model code (_lib) is always compiled
             fn = self._fn or self._entry()
-            if self._lib is not None:
-                self._flags = int(fn(self._pb, self._lp, self._sb, self._ls, self._dims, self._rp,
-                                     self._rtab, self._fa, self._cb, q, t, buf))
-            else:
-                self._flags = int(fn(self._pb, self._lp, self._sb, self._ls, self._dims, self._rp,
-                                     self._rtab, q, t, buf))
+            self._flags = int(fn(*self._entry_args, q, t, buf))
         else:
             ref = self.state.work[W.REF0:W.REF0 + 3]
             reference_into(self._rp, self._rtab, t, ref)
