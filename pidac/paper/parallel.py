@@ -38,8 +38,7 @@ def _timed(fn, args, kwargs):
 def run_parts(parts: list[Part], *, progress, workers: int | None = None) -> dict:
     """Run ``parts`` (longest first, as given) over ``workers`` processes (default: the cores
     available); returns ``{key: result}``. ``progress(text)`` prints a progress line."""
-    from .._lifetime import forking_children
-    from ..sim.batch import _worker_init, blas_threads_limited, default_workers, one_blas_thread_env
+    from ..sim.batch import _worker_init, blas_threads_limited, default_workers, launching_workers
     workers = min(default_workers() if workers is None else int(workers), len(parts))
     out = {}
     if workers <= 1:
@@ -49,7 +48,7 @@ def run_parts(parts: list[Part], *, progress, workers: int | None = None) -> dic
                 progress(f"done {p.label} ({dt:.1f} s)")
         return out
     method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-    with one_blas_thread_env(), forking_children(), ProcessPoolExecutor(
+    with launching_workers(), ProcessPoolExecutor(
             max_workers=workers, mp_context=mp.get_context(method),
             initializer=_worker_init, initargs=(os.getpid(),)) as ex:
         futs = {ex.submit(_timed, p.fn, p.args, p.kwargs): p for p in parts}

@@ -45,7 +45,8 @@ import numpy as np
 
 from .._lifetime import forking_children
 
-__all__ = ["simulate_many", "limit_blas_threads", "blas_threads_limited", "one_blas_thread_env", "default_workers"]
+__all__ = ["simulate_many", "limit_blas_threads", "blas_threads_limited", "one_blas_thread_env", "launching_workers",
+           "default_workers"]
 
 _BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 _ARRAY_FIELDS = ("t", "theta", "theta_d", "tau", "flags", "sigma_hat")
@@ -126,6 +127,16 @@ def one_blas_thread_env():
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+@contextlib.contextmanager
+def launching_workers():
+    """Around the start of a pool's worker processes (a ProcessPoolExecutor starts them at its
+    first ``submit``): one BLAS thread in each (:func:`one_blas_thread_env`, for spawned ones)
+    and each forked one armed to end with this process
+    (:func:`pidac._lifetime.forking_children`)."""
+    with one_blas_thread_env(), forking_children():
+        yield
 
 
 def _resolve(scenarios):
@@ -242,7 +253,7 @@ def simulate_many(scenarios, *, workers: int | None = None, t_end: float | None 
             return out
         _warm_up(scs[0])
         results: list = [None] * n
-        with one_blas_thread_env(), forking_children():
+        with launching_workers():
             ctx = mp.get_context(start_method)
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
                                      initializer=_worker_init, initargs=(os.getpid(),)) as ex:

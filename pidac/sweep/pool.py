@@ -16,7 +16,6 @@ import os
 import signal
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
-from .._lifetime import forking_children
 from .worker import run_chunk
 
 __all__ = ["PoolBackend", "chunks", "progress_bar"]
@@ -82,7 +81,7 @@ class PoolBackend:
                                  initializer=_worker_init, initargs=(os.getpid(),))
         futs = []
         try:
-            with _batch().one_blas_thread_env(), forking_children():      # workers start on submit
+            with _batch().launching_workers():      # workers start on submit
                 futs = [ex.submit(run_chunk, job, t) for t in tasks]
             for f in as_completed(futs):
                 yield f.result()
