@@ -108,10 +108,10 @@ def _job(args):
 
 def arms_table(out, *, arms=None, t_end: float = 15.0, workers: int = 2, progress=None) -> list:
     """The rows of ``arms`` (default: every arm of :data:`ARMS`), designs written under ``out``;
-    ``workers`` processes (spawned, one BLAS thread each)."""
+    ``workers`` processes (spawned, one BLAS thread each, ending with this process)."""
     import multiprocessing as mp
 
-    from ..sim.batch import one_blas_thread_env
+    from ..sim.batch import _worker_init, launching_workers
     labels = list(ARMS) if arms is None else list(arms)
     bad = [a for a in labels if a not in ARMS]
     if bad:
@@ -124,7 +124,8 @@ def arms_table(out, *, arms=None, t_end: float = 15.0, workers: int = 2, progres
             if progress:
                 progress(rows[-1])
         return rows
-    with one_blas_thread_env(), mp.get_context("spawn").Pool(workers) as pool:
+    with launching_workers(), mp.get_context("spawn").Pool(workers, initializer=_worker_init,
+                                                          initargs=(os.getpid(),)) as pool:
         rows = []
         for r in pool.imap(_job, jobs):
             rows.append(r)
