@@ -18,7 +18,7 @@ def _states(model, k, seed):
     return q, 2.0 * rng.standard_normal((k, model.n)), 3.0 * rng.standard_normal((k, model.n))
 
 
-def _close(a, b, rel=REL):
+def _assert_close(a, b, rel=REL):
     a, b = np.asarray(a, float), np.asarray(b, float)
     assert a.shape == b.shape
     err = np.max(np.abs(a - b))
@@ -39,17 +39,17 @@ def test_compiled_functions_equal_pinocchio_on_random_states(key, arm_model, arm
     for q, dq, ddq in zip(*_states(model, N_STATES, 7)):
         Y = lib.call("Y", q, dq, ddq)
         tau = pin.rnea(pm, data, q, dq, ddq) + pm.damping * dq + pm.friction * np.sign(dq)
-        _close(Y @ sig + known_arm * ddq, tau)
-        _close(Y, model.regressor(q, dq, ddq))
+        _assert_close(Y @ sig + known_arm * ddq, tau)
+        _assert_close(Y, model.regressor(q, dq, ddq))
         M = pin.crba(pm, data, q)
         M = np.triu(M) + np.triu(M, 1).T
-        _close(lib.call("M", q, sig), M)
-        _close(lib.call("g", q, sig).ravel(), pin.computeGeneralizedGravity(pm, data, q))
-        _close(lib.call("M0", q, sig_any), model.inertia(q, sig_any))
-        _close(lib.call("g", q, sig_any).ravel(), model.gravity(q, sig_any))
-        _close(lib.call("Yg", q), model.static_regressor(q, np.zeros(model.n)))
-        _close(lib.call("Ys", q, dq), model.static_regressor(q, dq), rel=1e-12)
-        _close(lib.call("Yd", q, dq, ddq), model.dynamic_regressor(q, dq, ddq))
+        _assert_close(lib.call("M", q, sig), M)
+        _assert_close(lib.call("g", q, sig).ravel(), pin.computeGeneralizedGravity(pm, data, q))
+        _assert_close(lib.call("M0", q, sig_any), model.inertia(q, sig_any))
+        _assert_close(lib.call("g", q, sig_any).ravel(), model.gravity(q, sig_any))
+        _assert_close(lib.call("Yg", q), model.static_regressor(q, np.zeros(model.n)))
+        _assert_close(lib.call("Ys", q, dq), model.static_regressor(q, dq), rel=1e-12)
+        _assert_close(lib.call("Yd", q, dq, ddq), model.dynamic_regressor(q, dq, ddq))
 
 
 def test_casadi_functions_equal_compiled_ones(arm_funcs, arm_lib):
@@ -57,7 +57,7 @@ def test_casadi_functions_equal_compiled_ones(arm_funcs, arm_lib):
     q, dq, ddq = (s[0] for s in _states(f, 1, 3))
     sig = np.linspace(0.1, 2.0, f.p)
     for name, args in (("Y", (q, dq, ddq)), ("Yd", (q, dq, ddq)), ("M", (q, sig)), ("g", (q, sig))):
-        _close(np.array(getattr(f, name)(*args)).reshape(lib.shapes[name]), lib.call(name, *args), rel=1e-14)
+        _assert_close(np.array(getattr(f, name)(*args)).reshape(lib.shapes[name]), lib.call(name, *args), rel=1e-14)
 
 
 def test_call3_from_numba_writes_the_column_major_output(arm_lib, arm_model):
@@ -74,7 +74,7 @@ def test_call3_from_numba_writes_the_column_major_output(arm_lib, arm_model):
     np.testing.assert_array_equal(out.reshape(lib.p, model.n).T, lib.call("Y", q, dq, ddq))
     M = np.full(model.n * model.n, np.nan)
     assert run(lib.addresses["M"], q, model.params(), q, M) == 0
-    _close(M.reshape(model.n, model.n).T, model.inertia(q) + np.diag(model.armature))
+    _assert_close(M.reshape(model.n, model.n).T, model.inertia(q) + np.diag(model.armature))
 
 
 def test_paper_arm_symbolic_equals_its_closed_form():
@@ -88,14 +88,14 @@ def test_paper_arm_symbolic_equals_its_closed_form():
         q, dq, ddq = rng.uniform(-np.pi, np.pi, 2), rng.standard_normal(2), rng.standard_normal(2)
         J = arm.params() * (1.0 + 0.3 * rng.standard_normal(9))
         regressor_into(q[0], q[1], dq[0], dq[1], ddq[0], ddq[1], L)
-        _close(np.array(f.Y(q, dq, ddq)), L, rel=1e-12)
-        _close(np.array(f.Ys(q, dq)), arm.static_regressor(q, dq), rel=1e-12)
-        _close(np.array(f.Yd(q, dq, ddq)), L - arm.static_regressor(q, dq), rel=1e-12)
+        _assert_close(np.array(f.Y(q, dq, ddq)), L, rel=1e-12)
+        _assert_close(np.array(f.Ys(q, dq)), arm.static_regressor(q, dq), rel=1e-12)
+        _assert_close(np.array(f.Yd(q, dq, ddq)), L - arm.static_regressor(q, dq), rel=1e-12)
         inertia_into(J, q[1], M)
-        _close(np.array(f.M0(q, J)), M, rel=1e-12)
-        _close(np.array(f.M(q, J)), M + np.diag(arm.armature), rel=1e-12)
+        _assert_close(np.array(f.M0(q, J)), M, rel=1e-12)
+        _assert_close(np.array(f.M(q, J)), M + np.diag(arm.armature), rel=1e-12)
         gravity_into(J, q[0], q[1], g)
-        _close(np.array(f.g(q, J)).ravel(), g, rel=1e-12)
+        _assert_close(np.array(f.g(q, J)).ravel(), g, rel=1e-12)
 
 
 def test_generated_c_is_self_contained_and_float_builds(arm_funcs, tmp_path, monkeypatch):
@@ -108,7 +108,7 @@ def test_generated_c_is_self_contained_and_float_builds(arm_funcs, tmp_path, mon
     monkeypatch.setenv("PIDAC_CACHE_DIR", str(tmp_path))
     lib = compile_and_load(f, "arm2", real="float")
     q, dq, ddq = np.array([0.3, -0.2]), np.array([0.5, 1.0]), np.array([-1.0, 2.0])
-    _close(lib.call("Y", q, dq, ddq), np.array(f.Y(q, dq, ddq)), rel=1e-6)
+    _assert_close(lib.call("Y", q, dq, ddq), np.array(f.Y(q, dq, ddq)), rel=1e-6)
     with pytest.raises(ValueError, match="real must be"):
         generate_c(f, "x", real="long double")
 
